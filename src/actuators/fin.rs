@@ -1,0 +1,99 @@
+//! A control surface (rudder, fin, stern plane): lift and drag from its section coefficients
+//! in the local flow, which includes the body's rotation (v + ω × r) relative to the water.
+
+use super::foil::FoilCoefficients;
+use crate::physics::fossen::wrench_at;
+use nalgebra::{Unit, Vector3, Vector6};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fin {
+    pub position: Vector3<f64>,
+    /// Span axis; positive deflection turns the chord right-handed about it.
+    pub hinge_axis: Unit<Vector3<f64>>,
+    /// Chord (towards the leading edge) at zero deflection, perpendicular to the hinge.
+    pub chord: Unit<Vector3<f64>>,
+    pub area: f64,
+    pub chord_length: f64,
+    pub max_deflection: f64,
+    /// rad/s; infinite when not limited.
+    pub rate_limit: f64,
+    pub time_constant: f64,
+    pub coefficients: FoilCoefficients,
+}
+
+/// Lift, drag and angle of attack of one evaluation (for logs and tests).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinForces {
+    pub wrench: Vector6<f64>,
+    pub alpha: f64,
+    pub lift: f64,
+    pub drag: f64,
+}
+
+impl Fin {
+    /// Chord direction at deflection δ (Rodrigues' rotation about the hinge).
+    pub fn chord_at(&self, delta: f64) -> Vector3<f64> {
+        let s = self.hinge_axis.as_ref();
+        let c = self.chord.as_ref();
+        c * delta.cos() + s.cross(c) * delta.sin()
+    }
+
+    /// Forces at deflection δ (rad) for the body's velocity relative to the water `v_r`
+    /// (body axes) and rates ω.
+    pub fn forces(
+        &self,
+        delta: f64,
+        v_r: &Vector3<f64>,
+        omega: &Vector3<f64>,
+        rho: f64,
+    ) -> FinForces {
+        let s = self.hinge_axis.as_ref();
+        // Velocity of the surface through the water, without its spanwise part.
+        let v_local = v_r + omega.cross(&self.position);
+        let v_plane = v_local - s * s.dot(&v_local);
+        let speed_sq = v_plane.norm_squared();
+        if speed_sq < 1e-12 {
+            return FinForces {
+                wrench: Vector6::zeros(),
+                alpha: 0.0,
+                lift: 0.0,
+                drag: 0.0,
+            };
+        }
+        // The water comes at the surface from the direction it moves in.
+        let towards_flow = v_plane / speed_sq.sqrt();
+        let chord = self.chord_at(delta);
+        let alpha = s
+            .dot(&towards_flow.cross(&chord))
+            .atan2(towards_flow.dot(&chord));
+        let (cl, cd, cm) = self.coefficients.at(alpha);
+        let q = 0.5 * rho * speed_sq * self.area;
+        let lift_dir = s.cross(&towards_flow);
+        let force = lift_dir * (q * cl) - towards_flow * (q * cd);
+        let mut wrench = wrench_at(&force, &self.position);
+        if cm != 0.0 {
+            let m = s * (q * self.chord_length * cm);
+            wrench[3] += m.x;
+            wrench[4] += m.y;
+            wrench[5] += m.z;
+        }
+        FinForces {
+            wrench,
+            alpha,
+            lift: q * cl,
+            drag: q * cd,
+        }
+    }
+
+    /// Deflection rate towards the commanded angle: first-order lag, then the rate limit.
+    pub fn deflection_rate(&self, delta: f64, target: f64) -> f64 {
+        // Without a lag the servo still moves at a finite speed: a 10 ms time constant
+        // turns the rate limit into a slew without chattering around the target.
+        let tau = if self.time_constant > 0.0 {
+            self.time_constant
+        } else {
+            0.01
+        };
+        ((target - delta) / tau).clamp(-self.rate_limit, self.rate_limit)
+    }
+}

@@ -1,0 +1,177 @@
+//! Actuators: each turns a normalised command (−1..1) into a force on the body through its
+//! own characteristic and dynamics, from its place and direction in the body.
+//!
+//! Every actuator has one dynamic state (thrust for a table thruster, shaft speed for a
+//! propeller, deflection for a fin) that the integrator advances with the body.
+
+pub mod allocation;
+pub mod fin;
+pub mod foil;
+pub mod propeller;
+pub mod pwm;
+pub mod thruster_table;
+
+use crate::physics::fossen::wrench_at;
+use fin::Fin;
+use nalgebra::{Unit, Vector3, Vector6};
+use propeller::Propeller;
+pub use pwm::PwmMap;
+use std::sync::Arc;
+use thruster_table::ThrusterTable;
+
+/// Most actuators a vehicle may have (the state lives in fixed-size arrays).
+pub const MAX_ACTUATORS: usize = 16;
+
+/// One number per actuator: commands, states, rates.
+pub type PerActuator = [f64; MAX_ACTUATORS];
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableThruster {
+    pub position: Vector3<f64>,
+    pub direction: Unit<Vector3<f64>>,
+    pub table: Arc<ThrusterTable>,
+    /// The PWM the table is indexed by for a normalised command.
+    pub table_pwm: PwmMap,
+    pub time_constant: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ActuatorKind {
+    TableThruster(TableThruster),
+    Propeller(Propeller),
+    Fin(Fin),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuator {
+    pub name: String,
+    /// Default PWM mapping for the links (a channel map may override it).
+    pub pwm: PwmMap,
+    pub kind: ActuatorKind,
+}
+
+/// What an actuator sees of the body during one evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowContext {
+    /// Body velocity relative to the water (body axes).
+    pub velocity_r: Vector3<f64>,
+    pub rates: Vector3<f64>,
+    pub water_density: f64,
+    /// Battery voltage at the thrusters (V).
+    pub voltage: f64,
+}
+
+impl Actuator {
+    /// The value the actuator's state settles to under `command`, and its time constant
+    /// (0 = follows at once).
+    fn target(&self, command: f64, voltage: f64) -> f64 {
+        match &self.kind {
+            ActuatorKind::TableThruster(t) => t.table.thrust(t.table_pwm.to_pwm(command), voltage),
+            ActuatorKind::Propeller(p) => p.target(command),
+            ActuatorKind::Fin(f) => command * f.max_deflection,
+        }
+    }
+
+    fn time_constant(&self) -> f64 {
+        match &self.kind {
+            ActuatorKind::TableThruster(t) => t.time_constant,
+            ActuatorKind::Propeller(p) => p.time_constant,
+            ActuatorKind::Fin(f) => {
+                f.time_constant
+                    .max(if f.rate_limit.is_finite() { 1e-9 } else { 0.0 })
+            }
+        }
+    }
+
+    /// True when the state is an algebraic function of the command (no lag, no rate limit).
+    pub fn is_instant(&self) -> bool {
+        self.time_constant() == 0.0
+    }
+
+    /// Current drawn (A) at a command, for battery sag.
+    pub fn current(&self, command: f64, voltage: f64) -> f64 {
+        match &self.kind {
+            ActuatorKind::TableThruster(t) => t.table.current(t.table_pwm.to_pwm(command), voltage),
+            _ => 0.0,
+        }
+    }
+
+    /// Time derivative of the state.
+    pub fn state_rate(&self, state: f64, command: f64, voltage: f64) -> f64 {
+        let target = self.target(command, voltage);
+        match &self.kind {
+            ActuatorKind::Fin(f) => f.deflection_rate(state, target),
+            _ => {
+                let tau = self.time_constant();
+                if tau > 0.0 {
+                    (target - state) / tau
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// State of an instant actuator under `command`.
+    pub fn instant_state(&self, command: f64, voltage: f64) -> f64 {
+        self.target(command, voltage)
+    }
+
+    /// Generalised force on the body (at CO, body axes) at the given state.
+    pub fn wrench(&self, state: f64, ctx: &FlowContext) -> Vector6<f64> {
+        match &self.kind {
+            ActuatorKind::TableThruster(t) => {
+                wrench_at(&(t.direction.as_ref() * state), &t.position)
+            }
+            ActuatorKind::Propeller(p) => {
+                let (thrust, torque) =
+                    p.thrust_torque(state, ctx.velocity_r.norm(), ctx.water_density);
+                let mut w = wrench_at(
+                    &(p.direction.as_ref() * ((1.0 - p.thrust_deduction) * thrust)),
+                    &p.position,
+                );
+                let m = p.direction.as_ref() * (p.torque_reaction_factor * torque);
+                w[3] += m.x;
+                w[4] += m.y;
+                w[5] += m.z;
+                w
+            }
+            ActuatorKind::Fin(f) => {
+                f.forces(state, &ctx.velocity_r, &ctx.rates, ctx.water_density)
+                    .wrench
+            }
+        }
+    }
+
+    /// Human-readable kind for `check`.
+    pub fn kind_name(&self) -> &'static str {
+        match &self.kind {
+            ActuatorKind::TableThruster(_) => "table thruster",
+            ActuatorKind::Propeller(_) => "propeller",
+            ActuatorKind::Fin(_) => "fin",
+        }
+    }
+
+    /// Unit of the state, for logs.
+    pub fn state_unit(&self) -> &'static str {
+        match &self.kind {
+            ActuatorKind::TableThruster(_) => "N",
+            ActuatorKind::Propeller(_) => "shaft",
+            ActuatorKind::Fin(_) => "rad",
+        }
+    }
+}
+
+/// A battery whose terminal voltage sags with the current the thrusters draw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Battery {
+    pub open_circuit_voltage: f64,
+    pub internal_resistance: f64,
+    pub min_voltage: f64,
+}
+
+impl Battery {
+    pub fn terminal_voltage(&self, current: f64) -> f64 {
+        (self.open_circuit_voltage - self.internal_resistance * current).max(self.min_voltage)
+    }
+}

@@ -1,0 +1,170 @@
+//! A thruster's static characteristic from measured data: thrust and current against PWM at
+//! several battery voltages (the Blue Robotics T200 public data), interpolated linearly in
+//! PWM and in voltage. At a table point the table's own value comes back exactly, zero-thrust
+//! band included ("static characteristic!" in the seeds: the lag is added separately).
+
+use crate::config::ConfigError;
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThrusterTable {
+    /// Increasing voltages (V).
+    pub voltages: Vec<f64>,
+    /// Increasing PWM values (µs), shared by every voltage.
+    pub pwm_us: Vec<f64>,
+    /// `thrust_n[v][p]` (N, negative = reverse).
+    pub thrust_n: Vec<Vec<f64>>,
+    /// `current_a[v][p]` (A).
+    pub current_a: Vec<Vec<f64>>,
+}
+
+/// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends).
+fn bracket(xs: &[f64], x: f64) -> (usize, f64) {
+    if xs.len() == 1 || x <= xs[0] {
+        return (0, 0.0);
+    }
+    let last = xs.len() - 1;
+    if x >= xs[last] {
+        return (last - 1, 1.0);
+    }
+    let i = xs.partition_point(|&v| v <= x) - 1;
+    (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
+}
+
+impl ThrusterTable {
+    fn interp(&self, grid: &[Vec<f64>], pwm_us: f64, voltage: f64) -> f64 {
+        let (pi, pt) = bracket(&self.pwm_us, pwm_us);
+        let at_voltage = |vi: usize| {
+            let row = &grid[vi];
+            if pt == 0.0 {
+                row[pi]
+            } else if pt == 1.0 {
+                row[pi + 1]
+            } else {
+                row[pi] + pt * (row[pi + 1] - row[pi])
+            }
+        };
+        if self.voltages.len() == 1 {
+            return at_voltage(0);
+        }
+        let (vi, vt) = bracket(&self.voltages, voltage);
+        if vt == 0.0 {
+            at_voltage(vi)
+        } else if vt == 1.0 {
+            at_voltage(vi + 1)
+        } else {
+            let a = at_voltage(vi);
+            a + vt * (at_voltage(vi + 1) - a)
+        }
+    }
+
+    /// Static thrust (N) at a pulse width and battery voltage.
+    pub fn thrust(&self, pwm_us: f64, voltage: f64) -> f64 {
+        self.interp(&self.thrust_n, pwm_us, voltage)
+    }
+
+    /// Current drawn (A) at a pulse width and battery voltage.
+    pub fn current(&self, pwm_us: f64, voltage: f64) -> f64 {
+        self.interp(&self.current_a, pwm_us, voltage)
+    }
+
+    /// Reads a CSV with `#` comment lines and a header naming at least `voltage_V`, `pwm_us`,
+    /// `current_A` and `force_N` (the layout of `params/actuators/t200.csv`).
+    pub fn from_csv(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_csv(&text, path)
+    }
+
+    pub fn parse_csv(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let err = |line: usize, reason: String| ConfigError::Table {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        let mut header: Option<(usize, usize, usize, usize, usize)> = None;
+        let mut rows: Vec<(f64, f64, f64, f64)> = Vec::new();
+        for (n, raw) in text.lines().enumerate() {
+            let line_no = n + 1;
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let cols: Vec<&str> = line.split(',').map(str::trim).collect();
+            match header {
+                None => {
+                    let find = |name: &str| {
+                        cols.iter()
+                            .position(|c| *c == name)
+                            .ok_or_else(|| err(line_no, format!("header has no `{name}` column")))
+                    };
+                    header = Some((
+                        find("voltage_V")?,
+                        find("pwm_us")?,
+                        find("current_A")?,
+                        find("force_N")?,
+                        cols.len(),
+                    ));
+                }
+                Some((iv, ip, ic, it, width)) => {
+                    if cols.len() != width {
+                        return Err(err(
+                            line_no,
+                            format!("expected {width} columns, found {}", cols.len()),
+                        ));
+                    }
+                    let num = |i: usize| {
+                        cols[i]
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|x| x.is_finite())
+                            .ok_or_else(|| {
+                                err(
+                                    line_no,
+                                    format!("column {} is not a number: `{}`", i + 1, cols[i]),
+                                )
+                            })
+                    };
+                    rows.push((num(iv)?, num(ip)?, num(ic)?, num(it)?));
+                }
+            }
+        }
+        if rows.is_empty() {
+            return Err(err(0, "no data rows".into()));
+        }
+        let mut voltages: Vec<f64> = rows.iter().map(|r| r.0).collect();
+        voltages.sort_by(f64::total_cmp);
+        voltages.dedup();
+        let mut pwm_us: Vec<f64> = rows.iter().map(|r| r.1).collect();
+        pwm_us.sort_by(f64::total_cmp);
+        pwm_us.dedup();
+        let (nv, np) = (voltages.len(), pwm_us.len());
+        let mut thrust = vec![vec![f64::NAN; np]; nv];
+        let mut current = vec![vec![f64::NAN; np]; nv];
+        for r in &rows {
+            let vi = voltages.iter().position(|&v| v == r.0).unwrap_or(0);
+            let pi = pwm_us.iter().position(|&p| p == r.1).unwrap_or(0);
+            thrust[vi][pi] = r.3;
+            current[vi][pi] = r.2;
+        }
+        for (vi, row) in thrust.iter().enumerate() {
+            if let Some(pi) = row.iter().position(|x| x.is_nan()) {
+                return Err(err(
+                    0,
+                    format!(
+                        "no row for {} V at {} µs: every voltage needs every PWM",
+                        voltages[vi], pwm_us[pi]
+                    ),
+                ));
+            }
+        }
+        Ok(Self {
+            voltages,
+            pwm_us,
+            thrust_n: thrust,
+            current_a: current,
+        })
+    }
+}

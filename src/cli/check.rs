@@ -1,0 +1,226 @@
+//! `marine-sitl check`: validate a vehicle file and print what follows from it.
+
+use super::CliError;
+use crate::actuators::allocation::allocation_matrix;
+use crate::config::load_vehicle;
+use crate::config::schema::VehicleKind;
+use crate::physics::Restoring;
+use crate::vehicle::Vehicle;
+use nalgebra::Matrix6;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+pub fn run(path: &Path) -> Result<(), CliError> {
+    let v = load_vehicle(path)?;
+    print!("{}", report(&v));
+    Ok(())
+}
+
+fn matrix6(out: &mut String, m: &Matrix6<f64>) {
+    for i in 0..6 {
+        out.push_str("    ");
+        for j in 0..6 {
+            let _ = write!(out, "{:>11.4}", m[(i, j)]);
+        }
+        out.push('\n');
+    }
+}
+
+/// Heave, roll and pitch stiffness (N/m, N·m/rad) about the equilibrium at the surface (or,
+/// for a submerged body, at depth: no heave stiffness there).
+pub fn restoring_stiffness(v: &Vehicle) -> (Option<f64>, f64, f64) {
+    let b = &v.body;
+    let env = &v.environment;
+    match &b.restoring {
+        Restoring::Surface { g_matrix, .. } => {
+            (Some(g_matrix[(2, 2)]), g_matrix[(3, 3)], g_matrix[(4, 4)])
+        }
+        Restoring::Submerged { height } => {
+            let (w, bu) = (b.weight(env), b.buoyancy(env));
+            let k_roll = w * b.r_g.z - bu * b.r_b.z;
+            // Floating at the surface, the waterplane stiffness is ρ·g·V/height.
+            let k_heave = (bu > w).then(|| bu / height);
+            (k_heave, k_roll, k_roll)
+        }
+    }
+}
+
+pub fn natural_period(mass: f64, stiffness: f64) -> Option<f64> {
+    (stiffness > 0.0).then(|| 2.0 * PI * (mass / stiffness).sqrt())
+}
+
+pub fn report(v: &Vehicle) -> String {
+    let mut o = String::new();
+    let b = &v.body;
+    let env = &v.environment;
+    let kind = match v.kind {
+        VehicleKind::Surface => "surface craft",
+        VehicleKind::Submerged => "submerged body",
+    };
+    let _ = writeln!(o, "{}: {} — valid", v.name, kind);
+    if !v.description.is_empty() {
+        let _ = writeln!(o, "  {}", v.description);
+    }
+    let (w, bu) = (b.weight(env), b.buoyancy(env));
+    let _ = writeln!(
+        o,
+        "\nmass and buoyancy (ρ = {} kg/m³, g = {} m/s²)",
+        env.water_density, env.gravity
+    );
+    let _ = writeln!(o, "  mass               {:.3} kg", b.mass);
+    let _ = writeln!(o, "  weight W           {:.3} N", w);
+    let _ = writeln!(
+        o,
+        "  buoyancy B         {:.3} N (displaced volume {:.5} m³)",
+        bu, b.volume
+    );
+    if v.kind == VehicleKind::Submerged {
+        let net = bu - w;
+        let _ = writeln!(
+            o,
+            "  net buoyancy       {:+.3} N ({})",
+            net,
+            if net > 0.0 {
+                "floats"
+            } else if net < 0.0 {
+                "sinks"
+            } else {
+                "neutral"
+            }
+        );
+    }
+    let _ = writeln!(
+        o,
+        "  CG                 [{:.4}, {:.4}, {:.4}] m",
+        b.r_g.x, b.r_g.y, b.r_g.z
+    );
+    let _ = writeln!(
+        o,
+        "  CB                 [{:.4}, {:.4}, {:.4}] m",
+        b.r_b.x, b.r_b.y, b.r_b.z
+    );
+
+    let _ = writeln!(o, "\nrigid-body mass matrix M_RB (about CO)");
+    matrix6(&mut o, &b.m_rb);
+    let _ = writeln!(o, "added mass M_A");
+    matrix6(&mut o, &b.m_a);
+    let _ = writeln!(o, "total mass matrix M = M_RB + M_A");
+    matrix6(&mut o, &b.m_total);
+
+    let (k_heave, k_roll, k_pitch) = restoring_stiffness(v);
+    let _ = writeln!(o, "\nnatural periods (undamped, about the equilibrium)");
+    let fmt = |mass: f64, k: Option<f64>, what: &str| match k.and_then(|k| natural_period(mass, k))
+    {
+        Some(t) => format!(
+            "  {what:<8} {t:.3} s (stiffness {:.3}, inertia {:.4})",
+            k.unwrap_or(0.0),
+            mass
+        ),
+        None => format!("  {what:<8} none (no restoring stiffness)"),
+    };
+    let _ = writeln!(o, "{}", fmt(b.m_total[(2, 2)], k_heave, "heave"));
+    let _ = writeln!(o, "{}", fmt(b.m_total[(3, 3)], Some(k_roll), "roll"));
+    let _ = writeln!(o, "{}", fmt(b.m_total[(4, 4)], Some(k_pitch), "pitch"));
+
+    if v.kind == VehicleKind::Surface {
+        // Seeds: m_ur/m_v = (m − Y_ṙ)/(m − Y_v̇) < 1 (stern dominancy); Y_ṙ = −M_A[1,5].
+        let m = b.mass;
+        let ratio = (m + b.m_a[(1, 5)]) / (m + b.m_a[(1, 1)]);
+        let _ = writeln!(
+            o,
+            "\nstern dominancy  m_ur/m_v = (m − Y_ṙ)/(m − Y_v̇) = {:.4} → {}",
+            ratio,
+            if ratio < 1.0 {
+                "holds (< 1)"
+            } else {
+                "does NOT hold (≥ 1)"
+            }
+        );
+    }
+
+    let _ = writeln!(o, "\nactuators ({})", v.actuators.len());
+    for (i, a) in v.actuators.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "  {i:>2} {:<14} {:<15} PWM {:.0}/{:.0}/{:.0} µs{}",
+            a.name,
+            a.kind_name(),
+            a.pwm.min_us,
+            a.pwm.trim_us,
+            a.pwm.max_us,
+            if a.pwm.reversed { " reversed" } else { "" }
+        );
+    }
+    let cols = allocation_matrix(&v.actuators);
+    if !cols.is_empty() {
+        let _ = writeln!(
+            o,
+            "\nallocation matrix A (F_B = A·F_m; rows X Y Z K M N, one column per unit force)"
+        );
+        let _ = write!(o, "    ");
+        for (k, c) in cols.iter().enumerate() {
+            let _ = write!(o, "{:>9}", format!("F{}", k + 1));
+            let _ = c;
+        }
+        o.push('\n');
+        for (r, label) in ["X", "Y", "Z", "K", "M", "N"].iter().enumerate() {
+            let _ = write!(o, "  {label} ");
+            for c in &cols {
+                let _ = write!(o, "{:>9.4}", c.column[r]);
+            }
+            o.push('\n');
+        }
+        for (k, c) in cols.iter().enumerate() {
+            let _ = writeln!(o, "    F{} = {}", k + 1, c.label);
+        }
+    }
+
+    let maps = [
+        ("ArduPilot servo channels", &v.ardupilot_channels),
+        (
+            "MAVLink PWM (SERVO_OUTPUT_RAW) channels",
+            &v.mavlink_pwm_channels,
+        ),
+    ];
+    for (title, chans) in maps {
+        if chans.is_empty() {
+            continue;
+        }
+        let _ = writeln!(o, "\n{title}");
+        for c in chans {
+            let _ = writeln!(
+                o,
+                "  SERVO{:<2} → {:<14} {:.0}/{:.0}/{:.0} µs{}{}",
+                c.channel,
+                v.actuators[c.actuator].name,
+                c.pwm.min_us,
+                c.pwm.trim_us,
+                c.pwm.max_us,
+                if c.pwm.reversed { " reversed" } else { "" },
+                c.function
+                    .map(|f| format!("  (function {f})"))
+                    .unwrap_or_default()
+            );
+        }
+    }
+    if !v.px4_controls.is_empty() {
+        let _ = writeln!(
+            o,
+            "\nPX4 HIL_ACTUATOR_CONTROLS{}",
+            v.px4_airframe
+                .map(|a| format!(" (airframe {a})"))
+                .unwrap_or_default()
+        );
+        for c in &v.px4_controls {
+            let _ = writeln!(
+                o,
+                "  controls[{}] → {}{}",
+                c.index,
+                v.actuators[c.actuator].name,
+                if c.reversed { " reversed" } else { "" }
+            );
+        }
+    }
+    o
+}

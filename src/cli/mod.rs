@@ -1,0 +1,54 @@
+//! The command line: argument parsing (clap) and the commands, each in its own module.
+
+mod check;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "marine-sitl",
+    version,
+    about = "Software-in-the-loop simulator for ASVs, AUVs, ROVs and wheeled robots",
+    long_about = "Software-in-the-loop simulator for ASVs, AUVs, ROVs and wheeled robots.\n\n\
+                  A vehicle is one TOML file (see params/vehicles/). `simulate` runs it open loop \
+                  as fast as possible; `check` validates a file and prints what follows from it."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a vehicle open loop, as fast as possible, and write or summarise its trajectory.
+    Simulate(simulate::SimulateArgs),
+    /// Validate a vehicle file and print derived quantities (weights, mass matrix, natural
+    /// periods, allocation matrix, channel maps).
+    Check {
+        /// The vehicle file (TOML).
+        vehicle: PathBuf,
+    },
+}
+
+/// An error for the user: already says what went wrong and where.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error("{0}")]
+    Usage(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Simulate(args) => simulate::run(args),
+        Command::Check { vehicle } => check::run(&vehicle),
+    }
+}

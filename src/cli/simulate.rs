@@ -1,0 +1,273 @@
+//! `marine-sitl simulate`: open loop, as fast as possible.
+
+use super::CliError;
+use crate::config::load_vehicle;
+use crate::output::TrajectoryWriter;
+use crate::sim::Simulation;
+use clap::Args;
+use nalgebra::Vector6;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// The vehicle file (TOML).
+    pub vehicle: PathBuf,
+    /// Simulated time to run (s).
+    #[arg(long)]
+    pub duration: f64,
+    /// Physics step (s).
+    #[arg(long, default_value_t = 0.001)]
+    pub dt: f64,
+    /// Interval between output rows (s); rounded to a whole number of steps.
+    #[arg(long, default_value_t = 0.02)]
+    pub every: f64,
+    /// Actuator command: NAME=VALUE with VALUE in −1..1, optionally only from T0 to T1 s
+    /// (NAME=VALUE@T0:T1). Repeat for several actuators or windows; outside every window of
+    /// an actuator its command is 0.
+    #[arg(long = "set", value_name = "NAME=VALUE[@T0:T1]")]
+    pub set: Vec<String>,
+    /// Constant external force in body axes (N).
+    #[arg(long, value_name = "FX,FY,FZ", allow_hyphen_values = true)]
+    pub force: Option<String>,
+    /// Constant external moment in body axes (N·m).
+    #[arg(long, value_name = "MX,MY,MZ", allow_hyphen_values = true)]
+    pub torque: Option<String>,
+    /// Write the trajectory to this CSV instead of printing a summary.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// One `--set`: an actuator's command over a time window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandWindow {
+    pub actuator: usize,
+    pub value: f64,
+    pub from_s: f64,
+    pub to_s: f64,
+}
+
+/// Parses `NAME=VALUE[@T0:T1]` against the vehicle's actuator names.
+pub fn parse_set(text: &str, names: &[&str]) -> Result<CommandWindow, CliError> {
+    let bad = |why: &str| {
+        CliError::Usage(format!(
+            "--set {text}: {why} (expected NAME=VALUE or NAME=VALUE@T0:T1)"
+        ))
+    };
+    let (name, rest) = text.split_once('=').ok_or_else(|| bad("no `=`"))?;
+    let actuator = names.iter().position(|n| *n == name).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--set {text}: no actuator named `{name}`; this vehicle has: {}",
+            names.join(", ")
+        ))
+    })?;
+    let (value, window) = match rest.split_once('@') {
+        Some((v, w)) => (v, Some(w)),
+        None => (rest, None),
+    };
+    let value: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| bad("VALUE is not a number"))?;
+    if !value.is_finite() {
+        return Err(bad("VALUE must be finite"));
+    }
+    let (from_s, to_s) = match window {
+        None => (f64::NEG_INFINITY, f64::INFINITY),
+        Some(w) => {
+            let (a, b) = w.split_once(':').ok_or_else(|| bad("window needs T0:T1"))?;
+            let a: f64 = a.trim().parse().map_err(|_| bad("T0 is not a number"))?;
+            let b: f64 = b.trim().parse().map_err(|_| bad("T1 is not a number"))?;
+            if a.is_nan() || b.is_nan() || a > b {
+                return Err(bad("T0 must not be after T1"));
+            }
+            (a, b)
+        }
+    };
+    Ok(CommandWindow {
+        actuator,
+        value,
+        from_s,
+        to_s,
+    })
+}
+
+fn parse_triple(text: &str, flag: &str) -> Result<[f64; 3], CliError> {
+    let parts: Vec<&str> = text.split(',').collect();
+    let bad = || CliError::Usage(format!("{flag} {text}: expected three numbers X,Y,Z"));
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.trim().parse::<f64>().map_err(|_| bad())?;
+        if !o.is_finite() {
+            return Err(bad());
+        }
+    }
+    Ok(out)
+}
+
+/// Commands at time `t` from the windows (later `--set`s win where windows overlap).
+pub fn commands_at(windows: &[CommandWindow], n_actuators: usize, t: f64, out: &mut [f64]) {
+    for o in out.iter_mut().take(n_actuators) {
+        *o = 0.0;
+    }
+    for w in windows {
+        if t >= w.from_s && t < w.to_s {
+            out[w.actuator] = w.value;
+        }
+    }
+}
+
+pub fn run(args: SimulateArgs) -> Result<(), CliError> {
+    if !(args.duration.is_finite() && args.duration >= 0.0) {
+        return Err(CliError::Usage(format!(
+            "--duration {}: must be zero or positive",
+            args.duration
+        )));
+    }
+    if !(args.dt.is_finite() && args.dt >= 1e-6 && args.dt <= 1.0) {
+        return Err(CliError::Usage(format!(
+            "--dt {}: must be between 1e-6 and 1 s",
+            args.dt
+        )));
+    }
+    if !(args.every.is_finite() && args.every > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--every {}: must be positive",
+            args.every
+        )));
+    }
+    let vehicle = load_vehicle(&args.vehicle)?;
+    let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    let windows = args
+        .set
+        .iter()
+        .map(|s| parse_set(s, &names))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut wrench = Vector6::zeros();
+    if let Some(f) = &args.force {
+        let f = parse_triple(f, "--force")?;
+        wrench[0] = f[0];
+        wrench[1] = f[1];
+        wrench[2] = f[2];
+    }
+    if let Some(m) = &args.torque {
+        let m = parse_triple(m, "--torque")?;
+        wrench[3] = m[0];
+        wrench[4] = m[1];
+        wrench[5] = m[2];
+    }
+    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    let n_act = names.len();
+
+    let dt_us = (args.dt * 1e6).round() as u64;
+    let mut sim = Simulation::new(vehicle, dt_us);
+    sim.external_wrench = wrench;
+    let end_us = (args.duration * 1e6).round() as u64;
+    let every_steps = ((args.every * 1e6 / dt_us as f64).round() as u64).max(1);
+
+    let mut writer = match &args.out {
+        Some(path) => {
+            let file = std::fs::File::create(path).map_err(|source| CliError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            Some(
+                TrajectoryWriter::new(BufWriter::new(file), &refs).map_err(|source| {
+                    CliError::Io {
+                        path: path.clone(),
+                        source,
+                    }
+                })?,
+            )
+        }
+        None => None,
+    };
+    let io_err = |source| CliError::Io {
+        path: args.out.clone().unwrap_or_default(),
+        source,
+    };
+
+    let mut cmds = [0.0; crate::actuators::MAX_ACTUATORS];
+    let start = Instant::now();
+    let start_pos = sim.state.body.position_ned;
+    let mut last_pos = start_pos;
+    let mut path_length = 0.0;
+    let mut step: u64 = 0;
+    loop {
+        commands_at(&windows, n_act, sim.time_us as f64 * 1e-6, &mut cmds);
+        for (i, c) in cmds.iter().enumerate().take(n_act) {
+            sim.set_command(i, *c);
+        }
+        if step % every_steps == 0 {
+            if let Some(w) = writer.as_mut() {
+                w.write_row(&sim).map_err(io_err)?;
+            }
+        }
+        if sim.time_us >= end_us {
+            break;
+        }
+        sim.step();
+        step += 1;
+        let p = sim.state.body.position_ned;
+        path_length += (p - last_pos).norm();
+        last_pos = p;
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    if let Some(mut w) = writer {
+        w.flush().map_err(io_err)?;
+    }
+
+    if args.out.is_none() || std::env::var_os("MARINE_SITL_SUMMARY").is_some() {
+        let k = sim.kinematics();
+        let e = k.euler;
+        println!("vehicle      {} ({} actuators)", sim.vehicle.name, n_act);
+        println!(
+            "time         {:.3} s in {} steps of {} µs",
+            sim.time_us as f64 * 1e-6,
+            sim.steps,
+            sim.dt_us
+        );
+        println!(
+            "position     x {:.3}  y {:.3}  z {:.3} m (NED)",
+            k.position_ned.x, k.position_ned.y, k.position_ned.z
+        );
+        println!(
+            "attitude     roll {:.2}°  pitch {:.2}°  yaw {:.2}°",
+            e.roll.to_degrees(),
+            e.pitch.to_degrees(),
+            e.yaw.to_degrees()
+        );
+        println!(
+            "velocity     u {:.4}  v {:.4}  w {:.4} m/s   p {:.4}  q {:.4}  r {:.4} rad/s",
+            k.velocity_body.x,
+            k.velocity_body.y,
+            k.velocity_body.z,
+            k.rates_body.x,
+            k.rates_body.y,
+            k.rates_body.z
+        );
+        println!(
+            "distance     {:.3} m from the start, {:.3} m along the path",
+            (k.position_ned - start_pos).norm(),
+            path_length
+        );
+        println!(
+            "speed        {:.0} steps/s, {:.0}× real time",
+            sim.steps as f64 / elapsed.max(1e-9),
+            sim.time_us as f64 * 1e-6 / elapsed.max(1e-9)
+        );
+        let st = sim.input_stats;
+        if st.commands_clamped + st.commands_not_finite > 0 {
+            println!(
+                "commands     {} clamped to −1..1, {} not finite (set to 0)",
+                st.commands_clamped, st.commands_not_finite
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,67 @@
+//! Vehicle files: the TOML schema (serde, every table closed to unknown keys) and its
+//! validation into the typed specs the physics is built from.
+//!
+//! Errors name the file, and for syntax and schema errors the line, column and key, with what
+//! was expected; physical nonsense (negative mass, an inertia that is not positive definite)
+//! is rejected with the reason. Nothing here panics on a bad file.
+
+pub mod schema;
+mod shapes;
+pub mod validate;
+
+use std::path::{Path, PathBuf};
+
+pub use schema::VehicleFile;
+pub use shapes::{Mat3OrDiag, Mat6OrDiag};
+pub use validate::build_vehicle;
+
+/// Why a vehicle (or data) file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// Syntax or schema error; the toml message already carries line, column, the offending
+    /// line and what was expected.
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    /// A value that parses but makes no physical sense.
+    #[error("{path}: {key}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        key: String,
+        reason: String,
+    },
+    /// A data table (CSV) with a bad row.
+    #[error("{path}:{line}: {reason}")]
+    Table {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+}
+
+/// Reads and parses a vehicle file (schema only; see [`build_vehicle`] for validation).
+pub fn read_vehicle_file(path: &Path) -> Result<VehicleFile, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_vehicle_str(&text, path)
+}
+
+/// Parses vehicle-file text; `path` is only used in error messages.
+pub fn parse_vehicle_str(text: &str, path: &Path) -> Result<VehicleFile, ConfigError> {
+    toml::from_str(text).map_err(|e| ConfigError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
+
+/// Loads, parses and validates a vehicle file into a ready-to-simulate vehicle.
+pub fn load_vehicle(path: &Path) -> Result<crate::vehicle::Vehicle, ConfigError> {
+    let file = read_vehicle_file(path)?;
+    build_vehicle(&file, path)
+}

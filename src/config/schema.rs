@@ -1,0 +1,628 @@
+//! The vehicle-file schema. Every table rejects unknown keys; units are in the key names.
+//!
+//! See `params/vehicles/*.toml` for commented examples of every section.
+
+use super::{Mat3OrDiag, Mat6OrDiag};
+use serde::Deserialize;
+
+/// A whole vehicle file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleFile {
+    pub vehicle: VehicleSection,
+    #[serde(default)]
+    pub environment: EnvironmentSection,
+    /// Rigid body and buoyancy (marine craft).
+    pub body: Option<BodySection>,
+    #[serde(default)]
+    pub hydrodynamics: HydrodynamicsSection,
+    /// Waterplane restoring, for surface craft.
+    pub hydrostatics: Option<HydrostaticsSection>,
+    #[serde(default)]
+    pub initial: InitialSection,
+    #[serde(default)]
+    pub actuators: Vec<ActuatorSection>,
+    pub battery: Option<BatterySection>,
+    /// Servo channel map for ArduPilot's JSON backend.
+    pub ardupilot: Option<ChannelMapSection>,
+    /// Servo channel map for PWM over MAVLink (SERVO_OUTPUT_RAW); defaults to `[ardupilot]`.
+    pub mavlink_pwm: Option<ChannelMapSection>,
+    /// PX4 HIL_ACTUATOR_CONTROLS index map.
+    pub px4: Option<Px4Section>,
+    #[serde(default)]
+    pub sensors: SensorsSection,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSection {
+    pub name: String,
+    /// `surface` (hydrostatic restoring from the waterplane) or `submerged` (weight at the CG,
+    /// buoyancy at the CB, lost as the hull breaches the surface).
+    pub kind: VehicleKind,
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleKind {
+    Surface,
+    Submerged,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSection {
+    #[serde(default = "default_rho")]
+    pub water_density_kg_m3: f64,
+    #[serde(default = "default_g")]
+    pub gravity_m_s2: f64,
+    /// Constant ocean current, NED (m/s).
+    #[serde(default)]
+    pub current_ned_m_s: [f64; 3],
+    /// Depth of a flat seafloor below the surface (m, positive down).
+    #[serde(default = "default_seafloor")]
+    pub seafloor_depth_m: f64,
+    #[serde(default)]
+    pub home: HomeSection,
+    /// Air pressure at the surface (Pa).
+    #[serde(default = "default_air_pressure")]
+    pub air_pressure_pa: f64,
+    #[serde(default = "default_water_temp")]
+    pub water_temperature_c: f64,
+    #[serde(default = "default_air_temp")]
+    pub air_temperature_c: f64,
+}
+
+impl Default for EnvironmentSection {
+    fn default() -> Self {
+        Self {
+            water_density_kg_m3: default_rho(),
+            gravity_m_s2: default_g(),
+            current_ned_m_s: [0.0; 3],
+            seafloor_depth_m: default_seafloor(),
+            home: HomeSection::default(),
+            air_pressure_pa: default_air_pressure(),
+            water_temperature_c: default_water_temp(),
+            air_temperature_c: default_air_temp(),
+        }
+    }
+}
+
+fn default_rho() -> f64 {
+    1025.0
+}
+fn default_g() -> f64 {
+    9.81
+}
+fn default_seafloor() -> f64 {
+    100.0
+}
+fn default_air_pressure() -> f64 {
+    101_325.0
+}
+fn default_water_temp() -> f64 {
+    15.0
+}
+fn default_air_temp() -> f64 {
+    20.0
+}
+
+/// Home: the origin of the local NED frame. Default: a harbour basin near Trondheim, Norway.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HomeSection {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// Altitude of the water surface (m above the ellipsoid). ArduSub wants 0.
+    #[serde(default)]
+    pub alt_m: f64,
+}
+
+impl Default for HomeSection {
+    fn default() -> Self {
+        Self {
+            lat_deg: 63.4389,
+            lon_deg: 10.3990,
+            alt_m: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySection {
+    pub mass_kg: f64,
+    /// Inertia about the CG, body axes (kg·m²): diagonal or full 3×3.
+    pub inertia_kg_m2: Mat3OrDiag,
+    /// CG relative to the body origin CO (m, FRD).
+    #[serde(default)]
+    pub cg_m: [f64; 3],
+    /// CB relative to CO (m, FRD).
+    #[serde(default)]
+    pub cb_m: [f64; 3],
+    /// Displaced volume when fully submerged (m³); buoyancy is ρ·g·V.
+    pub displaced_volume_m3: f64,
+    /// Vertical extent of the hull (m): a submerged body loses buoyancy linearly as its CB
+    /// rises within ±height/2 of the surface.
+    pub height_m: Option<f64>,
+    /// Points that touch the seafloor (m, FRD from CO). Default: one point height/2 below CO.
+    pub contact_points_m: Option<Vec<[f64; 3]>>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydrodynamicsSection {
+    /// Added mass M_A: six positive magnitudes (−X_u̇, −Y_v̇, −Z_ẇ, −K_ṗ, −M_q̇, −N_ṙ) or 6×6.
+    pub added_mass: Option<Mat6OrDiag>,
+    /// Linear damping D (positive, N·s/m and N·m·s/rad): diagonal or 6×6.
+    pub linear_damping: Option<Mat6OrDiag>,
+    /// Quadratic damping magnitudes (N·s²/m², N·m·s²/rad²): force −d·|ν_r|·ν_r per DOF.
+    #[serde(default)]
+    pub quadratic_damping: [f64; 6],
+    /// Per DOF, scales linear damping by exp(−k·U_r) (s/m), as Fossen's REMUS 100 does so that
+    /// linear damping fades where quadratic drag takes over.
+    #[serde(default)]
+    pub linear_damping_decay_s_per_m: [f64; 6],
+    /// Entries (row, column; 0-based) of C_A(ν_r) set to zero: reference models drop the Munk
+    /// moments this way when their damping cannot balance them.
+    #[serde(default)]
+    pub added_mass_coriolis_zeroed: Vec<[usize; 2]>,
+    pub cross_flow: Option<CrossFlowSection>,
+    pub hull_lift_drag: Option<HullLiftDragSection>,
+}
+
+/// Strip-theory cross-flow drag in sway and yaw (Fossen 2021, §6.7).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrossFlowSection {
+    pub length_m: f64,
+    /// Beam of the section used for Hoerner's curve (m).
+    pub beam_m: f64,
+    /// Draft (m): the strip's lateral height.
+    pub draft_m: f64,
+    /// 2-D drag coefficient; default from Hoerner's curve at beam/(2·draft).
+    pub drag_coefficient: Option<f64>,
+    #[serde(default = "default_strips")]
+    pub strips: usize,
+}
+
+fn default_strips() -> usize {
+    20
+}
+
+/// Lift and drag of the hull as a low-aspect wing (Beard & McLain 2012, used by Fossen for
+/// torpedo AUVs): C_L = C_Lα·α, C_D = C_D0 + C_L²/(π·e·AR).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HullLiftDragSection {
+    pub span_m: f64,
+    pub area_m2: f64,
+    pub cd0: f64,
+    #[serde(default = "default_oswald")]
+    pub oswald_efficiency: f64,
+}
+
+fn default_oswald() -> f64 {
+    0.7
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydrostaticsSection {
+    /// Full restoring matrix G (about CO), applied to [x, y, z, φ, θ, ψ].
+    pub restoring_matrix: Option<Mat6OrDiag>,
+    /// Or: waterplane area (m²) and metacentric heights (m), from which G is built.
+    pub waterplane_area_m2: Option<f64>,
+    pub gm_transverse_m: Option<f64>,
+    pub gm_longitudinal_m: Option<f64>,
+    /// Centre of flotation (x, y) relative to CO (m).
+    #[serde(default)]
+    pub center_of_flotation_m: [f64; 2],
+    /// Weights whose gravity acts on top of the hydrostatic equilibrium (a payload added to a
+    /// hull trimmed without it).
+    #[serde(default)]
+    pub unbalanced_weights: Vec<PointWeightSection>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointWeightSection {
+    pub mass_kg: f64,
+    pub position_m: [f64; 3],
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSection {
+    #[serde(default)]
+    pub position_ned_m: [f64; 3],
+    /// Roll, pitch, yaw (degrees).
+    #[serde(default)]
+    pub euler_deg: [f64; 3],
+    #[serde(default)]
+    pub velocity_body_m_s: [f64; 3],
+    #[serde(default)]
+    pub rates_body_rad_s: [f64; 3],
+}
+
+/// PWM mapping of an actuator: `min_us` is full reverse (−1), `trim_us` is 0, `max_us` is +1.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PwmSection {
+    #[serde(default = "default_pwm_min")]
+    pub min_us: f64,
+    #[serde(default = "default_pwm_trim")]
+    pub trim_us: f64,
+    #[serde(default = "default_pwm_max")]
+    pub max_us: f64,
+    #[serde(default)]
+    pub reversed: bool,
+}
+
+impl Default for PwmSection {
+    fn default() -> Self {
+        Self {
+            min_us: default_pwm_min(),
+            trim_us: default_pwm_trim(),
+            max_us: default_pwm_max(),
+            reversed: false,
+        }
+    }
+}
+
+fn default_pwm_min() -> f64 {
+    1100.0
+}
+fn default_pwm_trim() -> f64 {
+    1500.0
+}
+fn default_pwm_max() -> f64 {
+    1900.0
+}
+
+/// One actuator; `kind` selects the model.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ActuatorSection {
+    /// A thruster from a measured table (thrust and current against PWM and voltage).
+    TableThruster(TableThrusterSection),
+    /// A propeller from a shaft-speed model: T = k·n|n|, or K_T(J) with the advance ratio.
+    Propeller(PropellerSection),
+    /// A control surface (rudder, fin, stern plane) with lift and drag.
+    Fin(FinSection),
+}
+
+impl ActuatorSection {
+    pub fn name(&self) -> &str {
+        match self {
+            ActuatorSection::TableThruster(t) => &t.name,
+            ActuatorSection::Propeller(p) => &p.name,
+            ActuatorSection::Fin(f) => &f.name,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableThrusterSection {
+    pub name: String,
+    pub position_m: [f64; 3],
+    /// Direction of positive thrust, body axes (normalised on load).
+    pub direction: [f64; 3],
+    /// The table, relative to this vehicle file (columns as in `params/actuators/t200.csv`).
+    #[serde(default = "default_t200_table")]
+    pub table: String,
+    /// Battery voltage when no battery is modelled (V).
+    #[serde(default = "default_voltage")]
+    pub voltage_v: f64,
+    /// First-order lag of the thrust (s); 0 = none.
+    #[serde(default)]
+    pub time_constant_s: f64,
+    #[serde(default)]
+    pub pwm: PwmSection,
+}
+
+fn default_t200_table() -> String {
+    "../actuators/t200.csv".to_string()
+}
+fn default_voltage() -> f64 {
+    16.0
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PropellerSection {
+    pub name: String,
+    pub position_m: [f64; 3],
+    pub direction: [f64; 3],
+    /// Shaft speed unit of the limits and k values: `rad_s` or `rpm`.
+    #[serde(default)]
+    pub shaft_speed_unit: ShaftSpeedUnit,
+    /// Shaft speed at command +1 (in `shaft_speed_unit`).
+    pub shaft_speed_max: f64,
+    /// Shaft speed at command −1 (negative; default −shaft_speed_max).
+    pub shaft_speed_min: Option<f64>,
+    /// First-order lag of the shaft speed (s).
+    #[serde(default)]
+    pub time_constant_s: f64,
+    /// Quadratic model: thrust = k·n·|n| (N per unit²), forward and reverse.
+    pub k_forward: Option<f64>,
+    pub k_reverse: Option<f64>,
+    /// Open-water model with K_T linear in the advance ratio J = V_a/(n·D):
+    /// T = ρ·D⁴·n²·K_T(J), n in rev/s. Reverse uses K_T(0).
+    pub diameter_m: Option<f64>,
+    pub kt0: Option<f64>,
+    /// K_T at `j_max` (and K_Q likewise), for the linear fit.
+    pub kt_at_j_max: Option<f64>,
+    pub kq0: Option<f64>,
+    pub kq_at_j_max: Option<f64>,
+    pub j_max: Option<f64>,
+    /// Wake fraction w: V_a = (1 − w)·U.
+    #[serde(default)]
+    pub wake_fraction: f64,
+    /// Thrust deduction t: the hull feels (1 − t)·T.
+    #[serde(default)]
+    pub thrust_deduction: f64,
+    /// Fraction of the shaft torque Q felt by the hull as a moment about the shaft
+    /// (reaction; 0 = none).
+    #[serde(default)]
+    pub torque_reaction_factor: f64,
+    #[serde(default)]
+    pub pwm: PwmSection,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShaftSpeedUnit {
+    #[default]
+    RadS,
+    Rpm,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinSection {
+    pub name: String,
+    /// Centre of pressure (m, FRD from CO).
+    pub position_m: [f64; 3],
+    /// Hinge (span) axis; a positive deflection turns the chord right-handed about it.
+    pub hinge_axis: [f64; 3],
+    /// Chord direction (leading edge) at zero deflection; default body +x.
+    #[serde(default = "default_chord")]
+    pub chord_direction: [f64; 3],
+    pub area_m2: f64,
+    /// Chord length (m), for the pitching moment C_M (only with a table that has C_M).
+    pub chord_m: Option<f64>,
+    pub max_deflection_deg: f64,
+    /// Deflection rate limit (deg/s); none if absent.
+    pub rate_limit_deg_s: Option<f64>,
+    /// First-order lag of the deflection (s).
+    #[serde(default)]
+    pub time_constant_s: f64,
+    pub lift: LiftModelSection,
+    #[serde(default)]
+    pub pwm: PwmSection,
+}
+
+fn default_chord() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum LiftModelSection {
+    /// C_L = a·α, C_D = C_D0 + k·α² (what Fossen's reference models use).
+    Linear {
+        cl_alpha_per_rad: f64,
+        #[serde(default)]
+        cd0: f64,
+        #[serde(default)]
+        cd_alpha2_per_rad2: f64,
+    },
+    /// Section coefficients from a CSV (`source,Re,alpha_deg,cl,cd[,cm]`).
+    Table {
+        /// Path relative to the vehicle file.
+        file: String,
+        /// Which `source` rows to use.
+        source: String,
+        /// Which Reynolds number's rows to use.
+        reynolds: f64,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatterySection {
+    /// Open-circuit voltage (V).
+    pub voltage_v: f64,
+    /// Internal resistance (Ω): the terminal voltage sags by R·I.
+    pub internal_resistance_ohm: f64,
+    /// Lowest voltage the table thrusters see (V).
+    #[serde(default)]
+    pub min_voltage_v: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelMapSection {
+    pub channels: Vec<ChannelSection>,
+}
+
+/// One servo output channel (1-based, as ArduPilot's SERVOn) driving one actuator.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelSection {
+    pub channel: usize,
+    pub actuator: String,
+    /// ArduPilot's output function (SERVOn_FUNCTION), for documentation and `check`.
+    pub function: Option<u16>,
+    /// Overrides of the actuator's PWM mapping.
+    pub min_us: Option<f64>,
+    pub trim_us: Option<f64>,
+    pub max_us: Option<f64>,
+    pub reversed: Option<bool>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Px4Section {
+    /// The PX4 airframe (SYS_AUTOSTART) this map matches.
+    pub airframe: Option<u32>,
+    pub controls: Vec<Px4ControlSection>,
+}
+
+/// HIL_ACTUATOR_CONTROLS `controls[index]` (0-based) → actuator command (−1..1).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Px4ControlSection {
+    pub index: usize,
+    pub actuator: String,
+    #[serde(default)]
+    pub reversed: bool,
+}
+
+/// Sensor models; every field has a default typical of a modern MEMS autopilot.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsSection {
+    #[serde(default)]
+    pub imu: ImuSection,
+    #[serde(default)]
+    pub gps: GpsSection,
+    #[serde(default)]
+    pub magnetometer: MagnetometerSection,
+    #[serde(default)]
+    pub barometer: BarometerSection,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuSection {
+    /// Accelerometer white noise density (m/s²/√Hz).
+    #[serde(default = "d_accel_noise")]
+    pub accel_noise_density: f64,
+    /// Accelerometer bias random walk (m/s³/√Hz).
+    #[serde(default = "d_accel_walk")]
+    pub accel_bias_random_walk: f64,
+    /// Gyro white noise density (rad/s/√Hz).
+    #[serde(default = "d_gyro_noise")]
+    pub gyro_noise_density: f64,
+    /// Gyro bias random walk (rad/s²/√Hz).
+    #[serde(default = "d_gyro_walk")]
+    pub gyro_bias_random_walk: f64,
+}
+
+impl Default for ImuSection {
+    fn default() -> Self {
+        Self {
+            accel_noise_density: d_accel_noise(),
+            accel_bias_random_walk: d_accel_walk(),
+            gyro_noise_density: d_gyro_noise(),
+            gyro_bias_random_walk: d_gyro_walk(),
+        }
+    }
+}
+
+// ICM-42688-class figures: 70 µg/√Hz, 2.8 mdps/√Hz.
+fn d_accel_noise() -> f64 {
+    7.0e-4
+}
+fn d_accel_walk() -> f64 {
+    3.0e-5
+}
+fn d_gyro_noise() -> f64 {
+    5.0e-5
+}
+fn d_gyro_walk() -> f64 {
+    2.0e-6
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GpsSection {
+    /// Horizontal position noise, 1σ (m).
+    #[serde(default = "d_gps_h")]
+    pub horizontal_noise_m: f64,
+    #[serde(default = "d_gps_v")]
+    pub vertical_noise_m: f64,
+    #[serde(default = "d_gps_vel")]
+    pub velocity_noise_m_s: f64,
+    /// Antenna position (m, FRD from CO): no fix while it is under water.
+    #[serde(default = "d_gps_antenna")]
+    pub antenna_m: [f64; 3],
+    #[serde(default = "d_gps_sats")]
+    pub satellites: u8,
+}
+
+impl Default for GpsSection {
+    fn default() -> Self {
+        Self {
+            horizontal_noise_m: d_gps_h(),
+            vertical_noise_m: d_gps_v(),
+            velocity_noise_m_s: d_gps_vel(),
+            antenna_m: d_gps_antenna(),
+            satellites: d_gps_sats(),
+        }
+    }
+}
+
+fn d_gps_h() -> f64 {
+    0.3
+}
+fn d_gps_v() -> f64 {
+    0.5
+}
+fn d_gps_vel() -> f64 {
+    0.05
+}
+fn d_gps_antenna() -> [f64; 3] {
+    [0.0, 0.0, -0.2]
+}
+fn d_gps_sats() -> u8 {
+    12
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MagnetometerSection {
+    /// White noise, 1σ per sample (gauss).
+    #[serde(default = "d_mag_noise")]
+    pub noise_gauss: f64,
+    /// Date for the World Magnetic Model (YYYY-MM-DD); default today (UTC).
+    pub date: Option<String>,
+}
+
+impl Default for MagnetometerSection {
+    fn default() -> Self {
+        Self {
+            noise_gauss: d_mag_noise(),
+            date: None,
+        }
+    }
+}
+
+fn d_mag_noise() -> f64 {
+    0.002
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BarometerSection {
+    /// White noise, 1σ (Pa). 20 Pa ≈ 2 mm of water, like a Bar30 at rest.
+    #[serde(default = "d_baro_noise")]
+    pub noise_pa: f64,
+}
+
+impl Default for BarometerSection {
+    fn default() -> Self {
+        Self {
+            noise_pa: d_baro_noise(),
+        }
+    }
+}
+
+fn d_baro_noise() -> f64 {
+    20.0
+}

@@ -1,0 +1,707 @@
+//! From a parsed vehicle file to a [`Vehicle`]: every physical check, every derived matrix.
+
+use super::schema::*;
+use super::ConfigError;
+use crate::actuators::fin::Fin;
+use crate::actuators::foil::FoilCoefficients;
+use crate::actuators::propeller::{Propeller, PropellerThrust};
+use crate::actuators::thruster_table::ThrusterTable;
+use crate::actuators::{Actuator, ActuatorKind, Battery, PwmMap, TableThruster, MAX_ACTUATORS};
+use crate::math::{unit_quat_of, Euler, GeoPoint};
+use crate::physics::fossen::hmtrx;
+use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag};
+use crate::physics::marine::SeafloorContact;
+use crate::physics::{BodyState, Environment, MarineBody, Restoring};
+use crate::vehicle::{ChannelMap, ControlMap, Vehicle};
+use nalgebra::{Matrix3, Matrix6, Unit, Vector3, Vector6};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+struct Checker<'a> {
+    path: &'a Path,
+}
+
+impl Checker<'_> {
+    fn invalid(&self, key: &str, reason: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            path: self.path.to_path_buf(),
+            key: key.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn finite(&self, key: &str, x: f64) -> Result<f64, ConfigError> {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.invalid(key, format!("{x} is not a finite number")))
+        }
+    }
+
+    fn positive(&self, key: &str, x: f64) -> Result<f64, ConfigError> {
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.invalid(key, format!("must be positive, got {x}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, x: f64) -> Result<f64, ConfigError> {
+        if x.is_finite() && x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.invalid(key, format!("must be zero or positive, got {x}")))
+        }
+    }
+
+    fn vec3(&self, key: &str, v: [f64; 3]) -> Result<Vector3<f64>, ConfigError> {
+        for x in v {
+            self.finite(key, x)?;
+        }
+        Ok(Vector3::from(v))
+    }
+
+    fn unit(&self, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, ConfigError> {
+        let v = self.vec3(key, v)?;
+        if v.norm() < 1e-9 {
+            return Err(self.invalid(key, "a direction must not be the zero vector"));
+        }
+        Ok(Unit::new_normalize(v))
+    }
+
+    fn relative_path(&self, file: &str) -> PathBuf {
+        let p = Path::new(file);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+}
+
+/// True if a symmetric matrix is positive definite (Cholesky succeeds).
+fn positive_definite<const N: usize>(m: &nalgebra::SMatrix<f64, N, N>) -> bool
+where
+    nalgebra::Const<N>: nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
+{
+    let sym = (m + m.transpose()) * 0.5;
+    sym.cholesky().is_some()
+}
+
+pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigError> {
+    let c = Checker { path };
+    if file.vehicle.name.trim().is_empty() {
+        return Err(c.invalid("vehicle.name", "must not be empty"));
+    }
+
+    let env_s = &file.environment;
+    let environment = Environment {
+        water_density: c.positive("environment.water_density_kg_m3", env_s.water_density_kg_m3)?,
+        gravity: c.positive("environment.gravity_m_s2", env_s.gravity_m_s2)?,
+        current_ned: c.vec3("environment.current_ned_m_s", env_s.current_ned_m_s)?,
+        seafloor_depth: c.positive("environment.seafloor_depth_m", env_s.seafloor_depth_m)?,
+        air_pressure: c.positive("environment.air_pressure_pa", env_s.air_pressure_pa)?,
+        water_temperature_c: c
+            .finite("environment.water_temperature_c", env_s.water_temperature_c)?,
+        air_temperature_c: c.finite("environment.air_temperature_c", env_s.air_temperature_c)?,
+    };
+    let h = &env_s.home;
+    if !(h.lat_deg.is_finite() && (-90.0..=90.0).contains(&h.lat_deg)) {
+        return Err(c.invalid(
+            "environment.home.lat_deg",
+            format!("must be within −90..90°, got {}", h.lat_deg),
+        ));
+    }
+    if !(h.lon_deg.is_finite() && (-180.0..=180.0).contains(&h.lon_deg)) {
+        return Err(c.invalid(
+            "environment.home.lon_deg",
+            format!("must be within −180..180°, got {}", h.lon_deg),
+        ));
+    }
+    let home = GeoPoint {
+        lat_deg: h.lat_deg,
+        lon_deg: h.lon_deg,
+        alt_m: c.finite("environment.home.alt_m", h.alt_m)?,
+    };
+
+    let body = build_body(&c, file, &environment)?;
+    let actuators = build_actuators(&c, &file.actuators)?;
+    let index: HashMap<&str, usize> = actuators
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.name.as_str(), i))
+        .collect();
+
+    let battery = match &file.battery {
+        None => None,
+        Some(b) => Some(Battery {
+            open_circuit_voltage: c.positive("battery.voltage_v", b.voltage_v)?,
+            internal_resistance: c
+                .non_negative("battery.internal_resistance_ohm", b.internal_resistance_ohm)?,
+            min_voltage: c.non_negative("battery.min_voltage_v", b.min_voltage_v)?,
+        }),
+    };
+    let fixed_voltage = file
+        .actuators
+        .iter()
+        .find_map(|a| match a {
+            ActuatorSection::TableThruster(t) => Some(t.voltage_v),
+            _ => None,
+        })
+        .unwrap_or(16.0);
+
+    let ardupilot_channels = match &file.ardupilot {
+        Some(m) => build_channels(&c, "ardupilot", m, &index, &actuators)?,
+        None => Vec::new(),
+    };
+    let mavlink_pwm_channels = match &file.mavlink_pwm {
+        Some(m) => build_channels(&c, "mavlink_pwm", m, &index, &actuators)?,
+        None => ardupilot_channels.clone(),
+    };
+    let (px4_controls, px4_airframe) = match &file.px4 {
+        None => (Vec::new(), None),
+        Some(p) => {
+            let mut out = Vec::new();
+            for (k, ctl) in p.controls.iter().enumerate() {
+                let key = format!("px4.controls[{k}]");
+                if ctl.index >= 16 {
+                    return Err(c.invalid(
+                        &format!("{key}.index"),
+                        format!(
+                            "HIL_ACTUATOR_CONTROLS has 16 controls (0..15), got {}",
+                            ctl.index
+                        ),
+                    ));
+                }
+                let actuator = *index.get(ctl.actuator.as_str()).ok_or_else(|| {
+                    c.invalid(
+                        &format!("{key}.actuator"),
+                        format!("no actuator named `{}`", ctl.actuator),
+                    )
+                })?;
+                out.push(ControlMap {
+                    index: ctl.index,
+                    actuator,
+                    reversed: ctl.reversed,
+                });
+            }
+            (out, p.airframe)
+        }
+    };
+
+    let init = &file.initial;
+    let e = init.euler_deg;
+    let initial = BodyState {
+        position_ned: c.vec3("initial.position_ned_m", init.position_ned_m)?,
+        attitude: *unit_quat_of(Euler {
+            roll: c.finite("initial.euler_deg", e[0])?.to_radians(),
+            pitch: c.finite("initial.euler_deg", e[1])?.to_radians(),
+            yaw: c.finite("initial.euler_deg", e[2])?.to_radians(),
+        })
+        .quaternion(),
+        velocity_body: c.vec3("initial.velocity_body_m_s", init.velocity_body_m_s)?,
+        rates_body: c.vec3("initial.rates_body_rad_s", init.rates_body_rad_s)?,
+    };
+
+    Ok(Vehicle {
+        name: file.vehicle.name.clone(),
+        description: file.vehicle.description.clone(),
+        kind: file.vehicle.kind,
+        body,
+        actuators,
+        battery,
+        fixed_voltage,
+        environment,
+        home,
+        initial,
+        ardupilot_channels,
+        mavlink_pwm_channels,
+        px4_controls,
+        px4_airframe,
+        sensors: file.sensors.clone(),
+    })
+}
+
+fn build_body(
+    c: &Checker,
+    file: &VehicleFile,
+    env: &Environment,
+) -> Result<MarineBody, ConfigError> {
+    let b = file.body.as_ref().ok_or_else(|| {
+        c.invalid(
+            "body",
+            "a marine vehicle needs a [body] table (mass, inertia, volume)",
+        )
+    })?;
+    let mass = c.positive("body.mass_kg", b.mass_kg)?;
+    let inertia: Matrix3<f64> = b.inertia_kg_m2.0;
+    for x in inertia.iter() {
+        c.finite("body.inertia_kg_m2", *x)?;
+    }
+    if (inertia - inertia.transpose()).abs().max() > 1e-9 * inertia.abs().max().max(1.0) {
+        return Err(c.invalid("body.inertia_kg_m2", "the inertia matrix must be symmetric"));
+    }
+    if !positive_definite(&inertia) {
+        return Err(c.invalid(
+            "body.inertia_kg_m2",
+            "the inertia matrix is not positive definite (a principal moment is zero or negative, or the products of inertia are too large)",
+        ));
+    }
+    let r_g = c.vec3("body.cg_m", b.cg_m)?;
+    let r_b = c.vec3("body.cb_m", b.cb_m)?;
+    let volume = c.non_negative("body.displaced_volume_m3", b.displaced_volume_m3)?;
+    let height = match b.height_m {
+        Some(h) => c.positive("body.height_m", h)?,
+        None => volume.cbrt().max(0.05),
+    };
+
+    let hy = &file.hydrodynamics;
+    let m_a = hy.added_mass.map(|m| m.0).unwrap_or_else(Matrix6::zeros);
+    for i in 0..6 {
+        if m_a[(i, i)] < 0.0 || !m_a[(i, i)].is_finite() {
+            return Err(c.invalid(
+                "hydrodynamics.added_mass",
+                format!(
+                    "give added mass as positive magnitudes (−X_u̇ …); entry {} is {}",
+                    i + 1,
+                    m_a[(i, i)]
+                ),
+            ));
+        }
+    }
+    let d_lin = hy
+        .linear_damping
+        .map(|m| m.0)
+        .unwrap_or_else(Matrix6::zeros);
+    for i in 0..6 {
+        c.non_negative("hydrodynamics.linear_damping (diagonal)", d_lin[(i, i)])?;
+        c.non_negative("hydrodynamics.quadratic_damping", hy.quadratic_damping[i])?;
+        c.non_negative(
+            "hydrodynamics.linear_damping_decay_s_per_m",
+            hy.linear_damping_decay_s_per_m[i],
+        )?;
+    }
+    let damping = Damping {
+        linear: d_lin,
+        quadratic: Vector6::from(hy.quadratic_damping),
+        linear_decay: Vector6::from(hy.linear_damping_decay_s_per_m),
+    };
+
+    let restoring = match file.vehicle.kind {
+        VehicleKind::Submerged => {
+            if file.hydrostatics.is_some() {
+                return Err(c.invalid(
+                    "hydrostatics",
+                    "a submerged vehicle floats by its CB and volume; [hydrostatics] is for kind = \"surface\"",
+                ));
+            }
+            Restoring::Submerged { height }
+        }
+        VehicleKind::Surface => {
+            let hs = file.hydrostatics.as_ref().ok_or_else(|| {
+                c.invalid("hydrostatics", "a surface vehicle needs [hydrostatics] (restoring_matrix, or waterplane area and GMs)")
+            })?;
+            let displaced = env.water_density * volume;
+            if (displaced - mass).abs() > 0.02 * mass {
+                return Err(c.invalid(
+                    "body.displaced_volume_m3",
+                    format!(
+                        "a surface craft must float at z = 0: ρ·V = {displaced:.2} kg but the mass is {mass:.2} kg (use [[hydrostatics.unbalanced_weights]] for weight beyond the equilibrium)"
+                    ),
+                ));
+            }
+            let g_matrix = match (&hs.restoring_matrix, hs.waterplane_area_m2) {
+                (Some(g), None) => g.0,
+                (None, Some(awp)) => {
+                    let awp = c.positive("hydrostatics.waterplane_area_m2", awp)?;
+                    let gm_t = hs
+                        .gm_transverse_m
+                        .ok_or_else(|| c.invalid("hydrostatics.gm_transverse_m", "required with waterplane_area_m2"))?;
+                    let gm_l = hs
+                        .gm_longitudinal_m
+                        .ok_or_else(|| c.invalid("hydrostatics.gm_longitudinal_m", "required with waterplane_area_m2"))?;
+                    let rg = env.water_density * env.gravity;
+                    let g_cf = Matrix6::from_diagonal(&Vector6::new(
+                        0.0,
+                        0.0,
+                        rg * awp,
+                        rg * volume * c.finite("hydrostatics.gm_transverse_m", gm_t)?,
+                        rg * volume * c.finite("hydrostatics.gm_longitudinal_m", gm_l)?,
+                        0.0,
+                    ));
+                    let cf = hs.center_of_flotation_m;
+                    let hm = hmtrx(&Vector3::new(cf[0], cf[1], 0.0));
+                    hm.transpose() * g_cf * hm
+                }
+                (Some(_), Some(_)) => {
+                    return Err(c.invalid("hydrostatics", "give either restoring_matrix or waterplane_area_m2 with the GMs, not both"))
+                }
+                (None, None) => {
+                    return Err(c.invalid("hydrostatics", "needs restoring_matrix, or waterplane_area_m2 with gm_transverse_m and gm_longitudinal_m"))
+                }
+            };
+            for k in 2..5 {
+                if g_matrix[(k, k)].is_nan() || g_matrix[(k, k)] <= 0.0 {
+                    return Err(c.invalid(
+                        "hydrostatics",
+                        format!("restoring stiffness G{0}{0} = {1} must be positive (heave, roll and pitch must be stable)", k + 1, g_matrix[(k, k)]),
+                    ));
+                }
+            }
+            let mut unbalanced = Vec::new();
+            for (k, w) in hs.unbalanced_weights.iter().enumerate() {
+                let key = format!("hydrostatics.unbalanced_weights[{k}]");
+                unbalanced.push((
+                    c.non_negative(&format!("{key}.mass_kg"), w.mass_kg)?,
+                    c.vec3(&format!("{key}.position_m"), w.position_m)?,
+                ));
+            }
+            Restoring::Surface {
+                g_matrix,
+                unbalanced_weights: unbalanced,
+            }
+        }
+    };
+
+    // Seafloor contact: stiff enough to hold the vehicle within centimetres, critically damped.
+    let points: Vec<Vector3<f64>> = match &b.contact_points_m {
+        Some(ps) if !ps.is_empty() => ps
+            .iter()
+            .map(|p| c.vec3("body.contact_points_m", *p))
+            .collect::<Result<_, _>>()?,
+        Some(_) => {
+            return Err(c.invalid(
+                "body.contact_points_m",
+                "give at least one point or leave the key out",
+            ))
+        }
+        None => vec![Vector3::new(0.0, 0.0, height / 2.0)],
+    };
+
+    let mut body = MarineBody::new(
+        mass,
+        inertia,
+        r_g,
+        r_b,
+        volume,
+        m_a,
+        damping,
+        restoring,
+        SeafloorContact {
+            points: Vec::new(),
+            stiffness: 0.0,
+            damping: 0.0,
+            friction: 0.5,
+        },
+    )
+    .ok_or_else(|| {
+        c.invalid(
+            "hydrodynamics.added_mass",
+            "the total mass matrix M_RB + M_A is singular",
+        )
+    })?;
+    if !positive_definite(&body.m_total) {
+        return Err(c.invalid(
+            "hydrodynamics.added_mass",
+            "the total mass matrix M_RB + M_A is not positive definite",
+        ));
+    }
+    let heave_mass = body.m_total[(2, 2)];
+    let omega = 2.0 * std::f64::consts::PI * 4.0;
+    let n = points.len() as f64;
+    body.contact = SeafloorContact {
+        stiffness: heave_mass * omega * omega / n,
+        damping: 2.0 * heave_mass * omega / n,
+        friction: 0.5,
+        points,
+    };
+
+    if !hy.added_mass_coriolis_zeroed.is_empty() {
+        let mut mask = Matrix6::from_element(1.0);
+        for [i, j] in &hy.added_mass_coriolis_zeroed {
+            if *i >= 6 || *j >= 6 {
+                return Err(c.invalid(
+                    "hydrodynamics.added_mass_coriolis_zeroed",
+                    format!("index [{i}, {j}] is outside 0..5"),
+                ));
+            }
+            mask[(*i, *j)] = 0.0;
+        }
+        body.ca_mask = Some(mask);
+    }
+    if let Some(cf) = &hy.cross_flow {
+        let length = c.positive("hydrodynamics.cross_flow.length_m", cf.length_m)?;
+        let beam = c.positive("hydrodynamics.cross_flow.beam_m", cf.beam_m)?;
+        let draft = c.positive("hydrodynamics.cross_flow.draft_m", cf.draft_m)?;
+        if cf.strips == 0 {
+            return Err(c.invalid("hydrodynamics.cross_flow.strips", "must be at least 1"));
+        }
+        body.cross_flow = Some(CrossFlowDrag {
+            length,
+            draft,
+            drag_coefficient: match cf.drag_coefficient {
+                Some(cd) => c.non_negative("hydrodynamics.cross_flow.drag_coefficient", cd)?,
+                None => hoerner(beam, draft),
+            },
+            strips: cf.strips,
+        });
+    }
+    if let Some(hl) = &hy.hull_lift_drag {
+        body.hull_lift_drag = Some(HullLiftDrag {
+            span: c.positive("hydrodynamics.hull_lift_drag.span_m", hl.span_m)?,
+            area: c.positive("hydrodynamics.hull_lift_drag.area_m2", hl.area_m2)?,
+            cd0: c.non_negative("hydrodynamics.hull_lift_drag.cd0", hl.cd0)?,
+            oswald: c.positive(
+                "hydrodynamics.hull_lift_drag.oswald_efficiency",
+                hl.oswald_efficiency,
+            )?,
+        });
+    }
+    Ok(body)
+}
+
+fn pwm_map(c: &Checker, key: &str, p: &PwmSection) -> Result<PwmMap, ConfigError> {
+    if !(p.min_us < p.trim_us && p.trim_us < p.max_us) {
+        return Err(c.invalid(
+            key,
+            format!(
+                "needs min_us < trim_us < max_us, got {} / {} / {}",
+                p.min_us, p.trim_us, p.max_us
+            ),
+        ));
+    }
+    Ok(PwmMap {
+        min_us: p.min_us,
+        trim_us: p.trim_us,
+        max_us: p.max_us,
+        reversed: p.reversed,
+    })
+}
+
+fn build_actuators(
+    c: &Checker,
+    sections: &[ActuatorSection],
+) -> Result<Vec<Actuator>, ConfigError> {
+    if sections.len() > MAX_ACTUATORS {
+        return Err(c.invalid(
+            "actuators",
+            format!("at most {MAX_ACTUATORS} actuators, got {}", sections.len()),
+        ));
+    }
+    let mut tables: HashMap<PathBuf, Arc<ThrusterTable>> = HashMap::new();
+    let mut out: Vec<Actuator> = Vec::new();
+    for (k, s) in sections.iter().enumerate() {
+        let key = format!("actuators[{k}] ({})", s.name());
+        if s.name().trim().is_empty() {
+            return Err(c.invalid(&format!("actuators[{k}].name"), "must not be empty"));
+        }
+        if out.iter().any(|a| a.name == s.name()) {
+            return Err(c.invalid(&key, format!("two actuators are named `{}`", s.name())));
+        }
+        let actuator = match s {
+            ActuatorSection::TableThruster(t) => {
+                let table_path = c.relative_path(&t.table);
+                let table = match tables.get(&table_path) {
+                    Some(t) => t.clone(),
+                    None => {
+                        let loaded = Arc::new(ThrusterTable::from_csv(&table_path)?);
+                        tables.insert(table_path, loaded.clone());
+                        loaded
+                    }
+                };
+                Actuator {
+                    name: t.name.clone(),
+                    pwm: pwm_map(c, &format!("{key}.pwm"), &t.pwm)?,
+                    kind: ActuatorKind::TableThruster(TableThruster {
+                        position: c.vec3(&format!("{key}.position_m"), t.position_m)?,
+                        direction: c.unit(&format!("{key}.direction"), t.direction)?,
+                        table,
+                        // The table is indexed by the ESC's pulse width: 1100/1500/1900.
+                        table_pwm: PwmMap::default(),
+                        time_constant: c
+                            .non_negative(&format!("{key}.time_constant_s"), t.time_constant_s)?,
+                    }),
+                }
+            }
+            ActuatorSection::Propeller(p) => Actuator {
+                name: p.name.clone(),
+                pwm: pwm_map(c, &format!("{key}.pwm"), &p.pwm)?,
+                kind: ActuatorKind::Propeller(build_propeller(c, &key, p)?),
+            },
+            ActuatorSection::Fin(f) => Actuator {
+                name: f.name.clone(),
+                pwm: pwm_map(c, &format!("{key}.pwm"), &f.pwm)?,
+                kind: ActuatorKind::Fin(build_fin(c, &key, f)?),
+            },
+        };
+        out.push(actuator);
+    }
+    Ok(out)
+}
+
+fn build_propeller(c: &Checker, key: &str, p: &PropellerSection) -> Result<Propeller, ConfigError> {
+    let n_max = c.positive(&format!("{key}.shaft_speed_max"), p.shaft_speed_max)?;
+    let n_min = match p.shaft_speed_min {
+        Some(n) if n.is_finite() && n <= 0.0 => n,
+        Some(n) => {
+            return Err(c.invalid(
+                &format!("{key}.shaft_speed_min"),
+                format!("must be zero or negative, got {n}"),
+            ))
+        }
+        None => -n_max,
+    };
+    let to_rev_per_s = match p.shaft_speed_unit {
+        ShaftSpeedUnit::RadS => 1.0 / (2.0 * std::f64::consts::PI),
+        ShaftSpeedUnit::Rpm => 1.0 / 60.0,
+    };
+    let thrust = match (p.k_forward, p.diameter_m) {
+        (Some(kf), None) => PropellerThrust::Quadratic {
+            k_forward: c.non_negative(&format!("{key}.k_forward"), kf)?,
+            k_reverse: c.non_negative(&format!("{key}.k_reverse"), p.k_reverse.unwrap_or(kf))?,
+        },
+        (None, Some(d)) => {
+            let need = |name: &str, v: Option<f64>| {
+                v.ok_or_else(|| {
+                    c.invalid(
+                        &format!("{key}.{name}"),
+                        "required by the open-water model (diameter_m)",
+                    )
+                })
+            };
+            let kt0 = need("kt0", p.kt0)?;
+            let kq0 = need("kq0", p.kq0)?;
+            let j_max = c.positive(&format!("{key}.j_max"), need("j_max", p.j_max)?)?;
+            PropellerThrust::OpenWater {
+                diameter: c.positive(&format!("{key}.diameter_m"), d)?,
+                kt0,
+                kt_slope: (need("kt_at_j_max", p.kt_at_j_max)? - kt0) / j_max,
+                kq0,
+                kq_slope: (need("kq_at_j_max", p.kq_at_j_max)? - kq0) / j_max,
+                wake_fraction: c.finite(&format!("{key}.wake_fraction"), p.wake_fraction)?,
+            }
+        }
+        (Some(_), Some(_)) => return Err(c.invalid(
+            key,
+            "give either k_forward (quadratic model) or diameter_m (open-water model), not both",
+        )),
+        (None, None) => {
+            return Err(c.invalid(
+                key,
+                "needs k_forward (quadratic model) or diameter_m with kt0… (open-water model)",
+            ))
+        }
+    };
+    Ok(Propeller {
+        position: c.vec3(&format!("{key}.position_m"), p.position_m)?,
+        direction: c.unit(&format!("{key}.direction"), p.direction)?,
+        shaft_speed_max: n_max,
+        shaft_speed_min: n_min,
+        to_rev_per_s,
+        time_constant: c.non_negative(&format!("{key}.time_constant_s"), p.time_constant_s)?,
+        thrust,
+        thrust_deduction: c.finite(&format!("{key}.thrust_deduction"), p.thrust_deduction)?,
+        torque_reaction_factor: c.finite(
+            &format!("{key}.torque_reaction_factor"),
+            p.torque_reaction_factor,
+        )?,
+    })
+}
+
+fn build_fin(c: &Checker, key: &str, f: &FinSection) -> Result<Fin, ConfigError> {
+    let hinge = c.unit(&format!("{key}.hinge_axis"), f.hinge_axis)?;
+    let chord0 = c.unit(&format!("{key}.chord_direction"), f.chord_direction)?;
+    if hinge.dot(&chord0).abs() > 1e-6 {
+        return Err(c.invalid(
+            &format!("{key}.chord_direction"),
+            "the chord must be perpendicular to the hinge axis",
+        ));
+    }
+    let coefficients = match &f.lift {
+        LiftModelSection::Linear {
+            cl_alpha_per_rad,
+            cd0,
+            cd_alpha2_per_rad2,
+        } => FoilCoefficients::Linear {
+            cl_alpha: c.finite(&format!("{key}.lift.cl_alpha_per_rad"), *cl_alpha_per_rad)?,
+            cd0: c.non_negative(&format!("{key}.lift.cd0"), *cd0)?,
+            cd_alpha2: c.non_negative(
+                &format!("{key}.lift.cd_alpha2_per_rad2"),
+                *cd_alpha2_per_rad2,
+            )?,
+        },
+        LiftModelSection::Table {
+            file,
+            source,
+            reynolds,
+        } => FoilCoefficients::from_csv(&c.relative_path(file), source, *reynolds)?,
+    };
+    let max_deflection = c
+        .positive(&format!("{key}.max_deflection_deg"), f.max_deflection_deg)?
+        .to_radians();
+    Ok(Fin {
+        position: c.vec3(&format!("{key}.position_m"), f.position_m)?,
+        hinge_axis: hinge,
+        chord: chord0,
+        area: c.positive(&format!("{key}.area_m2"), f.area_m2)?,
+        chord_length: match f.chord_m {
+            Some(ch) => c.positive(&format!("{key}.chord_m"), ch)?,
+            None => f.area_m2.sqrt(),
+        },
+        max_deflection,
+        rate_limit: match f.rate_limit_deg_s {
+            Some(r) => c
+                .positive(&format!("{key}.rate_limit_deg_s"), r)?
+                .to_radians(),
+            None => f64::INFINITY,
+        },
+        time_constant: c.non_negative(&format!("{key}.time_constant_s"), f.time_constant_s)?,
+        coefficients,
+    })
+}
+
+fn build_channels(
+    c: &Checker,
+    section: &str,
+    m: &ChannelMapSection,
+    index: &HashMap<&str, usize>,
+    actuators: &[Actuator],
+) -> Result<Vec<ChannelMap>, ConfigError> {
+    let mut out: Vec<ChannelMap> = Vec::new();
+    for (k, ch) in m.channels.iter().enumerate() {
+        let key = format!("{section}.channels[{k}]");
+        if !(1..=32).contains(&ch.channel) {
+            return Err(c.invalid(
+                &format!("{key}.channel"),
+                format!("servo channels are 1..32, got {}", ch.channel),
+            ));
+        }
+        if out.iter().any(|o| o.channel == ch.channel) {
+            return Err(c.invalid(
+                &format!("{key}.channel"),
+                format!("channel {} is mapped twice", ch.channel),
+            ));
+        }
+        let actuator = *index.get(ch.actuator.as_str()).ok_or_else(|| {
+            c.invalid(
+                &format!("{key}.actuator"),
+                format!("no actuator named `{}`", ch.actuator),
+            )
+        })?;
+        let base = actuators[actuator].pwm;
+        let pwm = PwmSection {
+            min_us: ch.min_us.unwrap_or(base.min_us),
+            trim_us: ch.trim_us.unwrap_or(base.trim_us),
+            max_us: ch.max_us.unwrap_or(base.max_us),
+            reversed: ch.reversed.unwrap_or(base.reversed),
+        };
+        out.push(ChannelMap {
+            channel: ch.channel,
+            actuator,
+            pwm: pwm_map(c, &key, &pwm)?,
+            function: ch.function,
+        });
+    }
+    Ok(out)
+}

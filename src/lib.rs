@@ -1,0 +1,17 @@
+//! marine-sitl: a software-in-the-loop simulator for marine craft (and, kinematically,
+//! wheeled robots) that autopilots fly, drive and dive against.
+//!
+//! The library is the simulator; `main.rs` only parses the command line. See
+//! `ARCHITECTURE.md` for the map of the modules and the rules between them.
+
+pub mod actuators;
+pub mod cli;
+pub mod config;
+pub mod math;
+pub mod output;
+pub mod physics;
+pub mod sim;
+pub mod vehicle;
+
+pub use sim::Simulation;
+pub use vehicle::Vehicle;

@@ -1,0 +1,48 @@
+//! The world a vehicle moves in: water, gravity, current, seafloor, air.
+
+use nalgebra::Vector3;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Environment {
+    /// Water density ρ (kg/m³).
+    pub water_density: f64,
+    /// Gravity g (m/s²).
+    pub gravity: f64,
+    /// Constant, irrotational ocean current, NED (m/s).
+    pub current_ned: Vector3<f64>,
+    /// Depth of the flat seafloor (m, positive down from the surface at z = 0).
+    pub seafloor_depth: f64,
+    /// Air pressure at the surface (Pa).
+    pub air_pressure: f64,
+    pub water_temperature_c: f64,
+    pub air_temperature_c: f64,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Self {
+            water_density: 1025.0,
+            gravity: 9.81,
+            current_ned: Vector3::zeros(),
+            seafloor_depth: 100.0,
+            air_pressure: 101_325.0,
+            water_temperature_c: 15.0,
+            air_temperature_c: 20.0,
+        }
+    }
+}
+
+impl Environment {
+    /// Absolute pressure at a NED depth z (Pa): the atmosphere plus ρ·g·z below the surface;
+    /// above it, the barometric formula (≈ 12 Pa/m near sea level).
+    pub fn pressure_at(&self, z_ned: f64) -> f64 {
+        if z_ned >= 0.0 {
+            self.air_pressure + self.water_density * self.gravity * z_ned
+        } else {
+            let altitude = -z_ned;
+            // ISA troposphere: p = p0·(1 − L·h/T0)^(g·M/(R·L)).
+            let t0 = self.air_temperature_c + 273.15;
+            self.air_pressure * (1.0 - 0.0065 * altitude / t0).powf(5.255_88)
+        }
+    }
+}

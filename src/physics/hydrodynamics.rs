@@ -1,0 +1,124 @@
+//! Dissipative and lift forces of the hull: damping, cross-flow drag, hull lift and drag.
+
+use nalgebra::{Matrix6, Vector6};
+
+/// Linear plus quadratic damping force on the body, `−D(ν_r)·ν_r`, with optional per-DOF
+/// fading of the linear part by `exp(−k·U_r)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Damping {
+    pub linear: Matrix6<f64>,
+    pub quadratic: Vector6<f64>,
+    pub linear_decay: Vector6<f64>,
+}
+
+impl Damping {
+    pub fn force(&self, nu_r: &Vector6<f64>, speed_r: f64) -> Vector6<f64> {
+        let mut lin = self.linear * nu_r;
+        for i in 0..6 {
+            if self.linear_decay[i] != 0.0 {
+                lin[i] *= (-self.linear_decay[i] * speed_r).exp();
+            }
+        }
+        let quad = self
+            .quadratic
+            .component_mul(&nu_r.abs())
+            .component_mul(nu_r);
+        -(lin + quad)
+    }
+}
+
+/// Hoerner's 2-D cross-flow drag coefficient against B/(2T) (Fossen 2021, Fig. 6.6; the
+/// digitised curve of gnc.py's `Hoerner`), linearly interpolated and held at the ends.
+pub fn hoerner(beam: f64, draft: f64) -> f64 {
+    const B_OVER_2T: [f64; 20] = [
+        0.0109, 0.1766, 0.3530, 0.4519, 0.4728, 0.4929, 0.4933, 0.5585, 0.6464, 0.8336, 0.9880,
+        1.3081, 1.6392, 1.8600, 2.3129, 2.6000, 3.0088, 3.4508, 3.7379, 4.0031,
+    ];
+    const CD: [f64; 20] = [
+        1.9661, 1.9657, 1.8976, 1.7872, 1.5837, 1.2786, 1.2108, 1.0836, 0.9986, 0.8796, 0.8284,
+        0.7599, 0.6914, 0.6571, 0.6307, 0.5962, 0.5868, 0.5859, 0.5599, 0.5593,
+    ];
+    interp1(&B_OVER_2T, &CD, beam / (2.0 * draft))
+}
+
+/// Piecewise-linear interpolation on increasing `xs`, clamped at the ends.
+pub fn interp1(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    if x <= xs[0] {
+        return ys[0];
+    }
+    let last = xs.len() - 1;
+    if x >= xs[last] {
+        return ys[last];
+    }
+    let i = xs.partition_point(|&v| v <= x) - 1;
+    let t = (x - xs[i]) / (xs[i + 1] - xs[i]);
+    ys[i] + t * (ys[i + 1] - ys[i])
+}
+
+/// Strip-theory cross-flow drag in sway and yaw (Fossen 2021, eq. 6.128; `crossFlowDrag`):
+/// `Y = −½ρ∫T·C_d·|v_r + x·r|(v_r + x·r) dx`, `N = −½ρ∫x·T·C_d·|…|(…) dx` over the length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrossFlowDrag {
+    pub length: f64,
+    pub draft: f64,
+    pub drag_coefficient: f64,
+    pub strips: usize,
+}
+
+impl CrossFlowDrag {
+    /// Integrated with the trapezoidal rule over `strips` equal intervals. (gnc.py sums the
+    /// `strips + 1` node values each with the full width, which overstates a uniform flow's
+    /// drag by 1/strips.)
+    pub fn force(&self, nu_r: &Vector6<f64>, rho: f64) -> Vector6<f64> {
+        let (v_r, r) = (nu_r[1], nu_r[5]);
+        let n = self.strips.max(1);
+        let dx = self.length / n as f64;
+        let k = 0.5 * rho * self.draft * self.drag_coefficient;
+        let (mut y, mut nm) = (0.0, 0.0);
+        for i in 0..=n {
+            let x = -self.length / 2.0 + i as f64 * dx;
+            let w = if i == 0 || i == n { 0.5 * dx } else { dx };
+            let vl = v_r + x * r;
+            let ucf = vl.abs() * vl;
+            y -= k * ucf * w;
+            nm -= k * x * ucf * w;
+        }
+        Vector6::new(0.0, y, 0.0, 0.0, 0.0, nm)
+    }
+}
+
+/// Lift and drag of a streamlined hull in the vertical plane (Beard & McLain 2012; Fossen's
+/// `forceLiftDrag`): α = atan2(w_r, u_r), C_L = C_Lα·α with C_Lα = πA/(1 + √(1 + (A/2)²)),
+/// C_D = C_D0 + C_L²/(π·e·A), A = b²/S.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HullLiftDrag {
+    pub span: f64,
+    pub area: f64,
+    pub cd0: f64,
+    pub oswald: f64,
+}
+
+impl HullLiftDrag {
+    pub fn force(&self, nu_r: &Vector6<f64>, rho: f64) -> Vector6<f64> {
+        let speed_sq = nu_r[0] * nu_r[0] + nu_r[1] * nu_r[1] + nu_r[2] * nu_r[2];
+        if speed_sq == 0.0 {
+            return Vector6::zeros();
+        }
+        let alpha = nu_r[2].atan2(nu_r[0]);
+        let ar = self.span * self.span / self.area;
+        let cl_alpha = std::f64::consts::PI * ar / (1.0 + (1.0 + (ar / 2.0).powi(2)).sqrt());
+        let cl = cl_alpha * alpha;
+        let cd = self.cd0 + cl * cl / (std::f64::consts::PI * self.oswald * ar);
+        let q = 0.5 * rho * speed_sq * self.area;
+        let (drag, lift) = (q * cd, q * cl);
+        let (sa, ca) = alpha.sin_cos();
+        Vector6::new(
+            -ca * drag + sa * lift,
+            0.0,
+            -sa * drag - ca * lift,
+            0.0,
+            0.0,
+            0.0,
+        )
+    }
+}

@@ -1,0 +1,246 @@
+//! Fossen's 6-DOF model of a marine craft:
+//!
+//! `M·ν̇_r + C_RB(ν_r)·ν_r + C_A(ν_r)·ν_r + D(ν_r)·ν_r + g(η) = τ`, `M = M_RB + M_A`,
+//!
+//! with ν_r = ν − ν_c the velocity relative to a constant, irrotational current (for which
+//! `M_RB·ν̇ + C_RB(ν)·ν = M_RB·ν̇_r + C_RB(ν_r)·ν_r`, Fossen 2021 Property 10.1), and the
+//! kinematics `ṗ = R(q)·ν₁`, `q̇ = ½·q ⊗ [0, ν₂]`.
+
+use super::fossen::{
+    coriolis_force, coriolis_matrix, restoring_weight_buoyancy, symmetrize, wrench_at,
+};
+use super::hydrodynamics::{CrossFlowDrag, Damping, HullLiftDrag};
+use super::{BodyDerivative, BodyState, Environment};
+use crate::math::{quat_derivative, quat_to_euler, quat_to_matrix};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// How the water holds the craft up.
+// The matrix stays inline (no Box): it is read every evaluation, and there is one per vehicle.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Restoring {
+    /// Weight at the CG, buoyancy ρ·g·V at the CB, scaled by the submerged fraction of a hull
+    /// of this height as it breaches the surface.
+    Submerged { height: f64 },
+    /// A surface craft: `−G·η` about its equilibrium (z, φ, θ from the attitude; Fossen 2021
+    /// eq. 4.36), plus weights that are not part of that equilibrium.
+    Surface {
+        g_matrix: Matrix6<f64>,
+        unbalanced_weights: Vec<(f64, Vector3<f64>)>,
+    },
+}
+
+/// Spring–damper contact with a flat seafloor at a set of body points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeafloorContact {
+    pub points: Vec<Vector3<f64>>,
+    /// Per point (N/m, N·s/m).
+    pub stiffness: f64,
+    pub damping: f64,
+    /// Coulomb friction coefficient (the tangential force is viscous up to μ·N).
+    pub friction: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarineBody {
+    pub mass: f64,
+    pub inertia_cg: Matrix3<f64>,
+    pub r_g: Vector3<f64>,
+    pub r_b: Vector3<f64>,
+    pub volume: f64,
+    pub m_rb: Matrix6<f64>,
+    pub m_a: Matrix6<f64>,
+    /// `M_RB + M_A` and its inverse (computed once, when the vehicle is loaded).
+    pub m_total: Matrix6<f64>,
+    pub m_inv: Matrix6<f64>,
+    m_rb_sym: Matrix6<f64>,
+    m_a_sym: Matrix6<f64>,
+    /// Multiplies C_A(ν_r) entry by entry (0 where a model drops a term), if any.
+    pub ca_mask: Option<Matrix6<f64>>,
+    pub damping: Damping,
+    pub cross_flow: Option<CrossFlowDrag>,
+    pub hull_lift_drag: Option<HullLiftDrag>,
+    pub restoring: Restoring,
+    pub contact: SeafloorContact,
+}
+
+/// Quantities of one evaluation that outputs (IMU, logs) reuse.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarineEval {
+    pub derivative: BodyDerivative,
+    /// Submerged fraction of the hull (1 for surface craft).
+    pub submerged_fraction: f64,
+}
+
+impl MarineBody {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        mass: f64,
+        inertia_cg: Matrix3<f64>,
+        r_g: Vector3<f64>,
+        r_b: Vector3<f64>,
+        volume: f64,
+        m_a: Matrix6<f64>,
+        damping: Damping,
+        restoring: Restoring,
+        contact: SeafloorContact,
+    ) -> Option<Self> {
+        let m_rb = super::fossen::mass_matrix_rigid_body(mass, &inertia_cg, &r_g);
+        let m_total = m_rb + m_a;
+        let m_inv = m_total.try_inverse()?;
+        Some(Self {
+            mass,
+            inertia_cg,
+            r_g,
+            r_b,
+            volume,
+            m_rb,
+            m_a,
+            m_total,
+            m_inv,
+            m_rb_sym: symmetrize(&m_rb),
+            m_a_sym: symmetrize(&m_a),
+            ca_mask: None,
+            damping,
+            cross_flow: None,
+            hull_lift_drag: None,
+            restoring,
+            contact,
+        })
+    }
+
+    /// Weight W = m·g (N).
+    pub fn weight(&self, env: &Environment) -> f64 {
+        self.mass * env.gravity
+    }
+
+    /// Buoyancy when fully submerged, B = ρ·g·V (N).
+    pub fn buoyancy(&self, env: &Environment) -> f64 {
+        env.water_density * env.gravity * self.volume
+    }
+
+    /// The current in body axes and ν_r = ν − [v_c; 0].
+    pub fn relative_velocity(
+        &self,
+        s: &BodyState,
+        r: &Matrix3<f64>,
+        env: &Environment,
+    ) -> (Vector3<f64>, Vector6<f64>) {
+        let v_c = r.transpose() * env.current_ned;
+        let mut nu_r = s.nu();
+        nu_r[0] -= v_c.x;
+        nu_r[1] -= v_c.y;
+        nu_r[2] -= v_c.z;
+        (v_c, nu_r)
+    }
+
+    /// Submerged fraction of a hull whose CB is at NED depth `z_cb` (0 above, 1 below).
+    pub fn submerged_fraction(&self, z_cb: f64) -> f64 {
+        match self.restoring {
+            Restoring::Submerged { height } => ((z_cb + height / 2.0) / height).clamp(0.0, 1.0),
+            Restoring::Surface { .. } => 1.0,
+        }
+    }
+
+    /// Forces of gravity and the water's support on the body (+τ side).
+    fn restoring_force(
+        &self,
+        s: &BodyState,
+        r: &Matrix3<f64>,
+        env: &Environment,
+    ) -> (Vector6<f64>, f64) {
+        match &self.restoring {
+            Restoring::Submerged { .. } => {
+                let z_cb = s.position_ned.z + (r * self.r_b).z;
+                let frac = self.submerged_fraction(z_cb);
+                let f = restoring_weight_buoyancy(
+                    r,
+                    self.weight(env),
+                    self.buoyancy(env) * frac,
+                    &self.r_g,
+                    &self.r_b,
+                );
+                (f, frac)
+            }
+            Restoring::Surface {
+                g_matrix,
+                unbalanced_weights,
+            } => {
+                let e = quat_to_euler(&s.attitude);
+                let eta = Vector6::new(0.0, 0.0, s.position_ned.z, e.roll, e.pitch, 0.0);
+                let mut f = -(g_matrix * eta);
+                let down_body = r.transpose() * Vector3::z();
+                for (m, pos) in unbalanced_weights {
+                    f += wrench_at(&(down_body * (m * env.gravity)), pos);
+                }
+                (f, 1.0)
+            }
+        }
+    }
+
+    /// Seafloor reaction at the contact points (+τ side).
+    fn contact_force(&self, s: &BodyState, r: &Matrix3<f64>, env: &Environment) -> Vector6<f64> {
+        let mut tau = Vector6::zeros();
+        let c = &self.contact;
+        for p in &c.points {
+            let p_ned = s.position_ned + r * p;
+            let penetration = p_ned.z - env.seafloor_depth;
+            if penetration <= 0.0 {
+                continue;
+            }
+            let v_ned = r * (s.velocity_body + s.rates_body.cross(p));
+            let normal = (c.stiffness * penetration + c.damping * v_ned.z).max(0.0);
+            let mut tangential = Vector3::new(-c.damping * v_ned.x, -c.damping * v_ned.y, 0.0);
+            let limit = c.friction * normal;
+            let t_norm = tangential.norm();
+            if t_norm > limit && t_norm > 0.0 {
+                tangential *= limit / t_norm;
+            }
+            let f_ned = tangential - Vector3::z() * normal;
+            tau += wrench_at(&(r.transpose() * f_ned), p);
+        }
+        tau
+    }
+
+    /// The state derivative under the generalised force `tau` (actuators and any external
+    /// wrench, body axes at CO).
+    pub fn evaluate(&self, s: &BodyState, tau: &Vector6<f64>, env: &Environment) -> MarineEval {
+        let r = quat_to_matrix(&s.attitude);
+        let (v_c, nu_r) = self.relative_velocity(s, &r, env);
+        let speed_r = nu_r.fixed_rows::<3>(0).norm();
+
+        let c_rb = coriolis_force(&self.m_rb_sym, &nu_r);
+        let c_a = match &self.ca_mask {
+            None => coriolis_force(&self.m_a_sym, &nu_r),
+            Some(mask) => coriolis_matrix(&self.m_a_sym, &nu_r).component_mul(mask) * nu_r,
+        };
+        let mut rhs = tau - c_rb - c_a + self.damping.force(&nu_r, speed_r);
+        if let Some(cf) = &self.cross_flow {
+            rhs += cf.force(&nu_r, env.water_density);
+        }
+        if let Some(hl) = &self.hull_lift_drag {
+            rhs += hl.force(&nu_r, env.water_density);
+        }
+        let (restoring, frac) = self.restoring_force(s, &r, env);
+        rhs += restoring + self.contact_force(s, &r, env);
+
+        let nu_r_dot = self.m_inv * rhs;
+        // ν̇ = ν̇_r + ν̇_c, and a current constant in NED turns in body axes: ν̇_c = −ω × v_c.
+        let v_c_dot = -s.rates_body.cross(&v_c);
+        MarineEval {
+            derivative: BodyDerivative {
+                position_ned: r * s.velocity_body,
+                attitude: quat_derivative(&s.attitude, &s.rates_body),
+                velocity_body: nu_r_dot.fixed_rows::<3>(0) + v_c_dot,
+                rates_body: nu_r_dot.fixed_rows::<3>(3).into(),
+            },
+            submerged_fraction: frac,
+        }
+    }
+
+    /// Kinetic energy ½·ν_rᵀ·M·ν_r (J), rigid body and added mass.
+    pub fn kinetic_energy(&self, s: &BodyState) -> f64 {
+        let nu = s.nu();
+        0.5 * (nu.transpose() * self.m_total * nu)[0]
+    }
+}

@@ -1,0 +1,160 @@
+//! The simulation: a vehicle, its state, integer simulation time, and the commands it is
+//! driven by. Clock policy (lockstep, real time, as fast as possible) belongs to the callers.
+
+use crate::actuators::{PerActuator, MAX_ACTUATORS};
+use crate::math::{quat_to_matrix, Euler};
+use crate::physics::integrator::rk4_step;
+use crate::vehicle::{SimState, Vehicle};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+
+/// Default physics step (µs): 1 kHz.
+pub const DEFAULT_DT_US: u64 = 1000;
+
+/// Counters of what the simulation had to correct in its inputs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct InputStats {
+    /// Commands outside −1..1, clamped.
+    pub commands_clamped: u64,
+    /// NaN or infinite commands, replaced by 0.
+    pub commands_not_finite: u64,
+}
+
+/// What the outside world can observe of the vehicle at one instant (truth, no noise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    pub time_us: u64,
+    pub position_ned: Vector3<f64>,
+    pub attitude: UnitQuaternion<f64>,
+    pub euler: Euler,
+    pub velocity_ned: Vector3<f64>,
+    pub velocity_body: Vector3<f64>,
+    pub rates_body: Vector3<f64>,
+    /// Acceleration of CO in the inertial frame, body axes (m/s²).
+    pub acceleration_body: Vector3<f64>,
+    /// What an accelerometer at CO reads: acceleration minus gravity, body axes (m/s²).
+    pub specific_force_body: Vector3<f64>,
+    pub submerged_fraction: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    pub vehicle: Vehicle,
+    pub state: SimState,
+    pub time_us: u64,
+    pub dt_us: u64,
+    commands: PerActuator,
+    /// A constant body wrench (N, N·m) applied on top of the actuators.
+    pub external_wrench: Vector6<f64>,
+    pub input_stats: InputStats,
+    pub steps: u64,
+}
+
+impl Simulation {
+    pub fn new(vehicle: Vehicle, dt_us: u64) -> Self {
+        let state = vehicle.initial_state();
+        let mut sim = Self {
+            vehicle,
+            state,
+            time_us: 0,
+            dt_us: dt_us.max(1),
+            commands: [0.0; MAX_ACTUATORS],
+            external_wrench: Vector6::zeros(),
+            input_stats: InputStats::default(),
+            steps: 0,
+        };
+        sim.settle_instant_actuators();
+        sim
+    }
+
+    /// Back to the initial state at time 0, commands zero.
+    pub fn reset(&mut self) {
+        self.state = self.vehicle.initial_state();
+        self.time_us = 0;
+        self.commands = [0.0; MAX_ACTUATORS];
+        self.settle_instant_actuators();
+    }
+
+    pub fn commands(&self) -> &PerActuator {
+        &self.commands
+    }
+
+    /// Sets actuator `index` to a normalised command; NaN becomes 0 and values outside
+    /// −1..1 are clamped, each counted.
+    pub fn set_command(&mut self, index: usize, value: f64) {
+        if index >= self.vehicle.actuators.len() {
+            return;
+        }
+        let v = if !value.is_finite() {
+            self.input_stats.commands_not_finite += 1;
+            0.0
+        } else if !(-1.0..=1.0).contains(&value) {
+            self.input_stats.commands_clamped += 1;
+            value.clamp(-1.0, 1.0)
+        } else {
+            value
+        };
+        self.commands[index] = v;
+    }
+
+    fn settle_instant_actuators(&mut self) {
+        let voltage = self.vehicle.voltage(&self.commands);
+        for (i, a) in self.vehicle.actuators.iter().enumerate() {
+            if a.is_instant() {
+                self.state.actuators[i] = a.instant_state(self.commands[i], voltage);
+            }
+        }
+    }
+
+    fn integrate(&mut self, h: f64) {
+        self.settle_instant_actuators();
+        let voltage = self.vehicle.voltage(&self.commands);
+        let (vehicle, commands, external) = (&self.vehicle, &self.commands, &self.external_wrench);
+        self.state = rk4_step(&self.state, h, |s| {
+            vehicle.derivative(s, commands, external, voltage).0
+        });
+        self.steps += 1;
+    }
+
+    /// One physics step of `dt_us`.
+    pub fn step(&mut self) {
+        self.integrate(self.dt_us as f64 * 1e-6);
+        self.time_us += self.dt_us;
+    }
+
+    /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`.
+    pub fn advance(&mut self, duration_us: u64) {
+        if duration_us == 0 {
+            return;
+        }
+        let n = duration_us.div_ceil(self.dt_us);
+        let h = duration_us as f64 * 1e-6 / n as f64;
+        for _ in 0..n {
+            self.integrate(h);
+        }
+        self.time_us += duration_us;
+    }
+
+    /// The vehicle as sensors and logs see it now.
+    pub fn kinematics(&self) -> Kinematics {
+        let voltage = self.vehicle.voltage(&self.commands);
+        let (d, eval) =
+            self.vehicle
+                .derivative(&self.state, &self.commands, &self.external_wrench, voltage);
+        let b = &self.state.body;
+        let r = quat_to_matrix(&b.attitude);
+        let acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);
+        let gravity_body = r.transpose() * Vector3::new(0.0, 0.0, self.vehicle.environment.gravity);
+        Kinematics {
+            time_us: self.time_us,
+            position_ned: b.position_ned,
+            attitude: b.unit_attitude(),
+            euler: b.euler(),
+            velocity_ned: r * b.velocity_body,
+            velocity_body: b.velocity_body,
+            rates_body: b.rates_body,
+            acceleration_body,
+            specific_force_body: acceleration_body - gravity_body,
+            submerged_fraction: eval.submerged_fraction,
+        }
+    }
+}

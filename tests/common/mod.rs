@@ -1,0 +1,109 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use marine_sitl::config::{build_vehicle, parse_vehicle_str};
+use marine_sitl::{Simulation, Vehicle};
+use std::path::{Path, PathBuf};
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `../shared/reference/<name>` next to the repository.
+pub fn reference(name: &str) -> PathBuf {
+    repo()
+        .join("..")
+        .join("shared")
+        .join("reference")
+        .join(name)
+}
+
+/// Builds a vehicle from TOML text as if it were a file in `params/vehicles/`.
+pub fn vehicle_from_str(text: &str) -> Vehicle {
+    let path = repo().join("params/vehicles/test.toml");
+    let file = parse_vehicle_str(text, &path).unwrap_or_else(|e| panic!("{e}"));
+    build_vehicle(&file, &path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn load(name: &str) -> Vehicle {
+    marine_sitl::config::load_vehicle(&repo().join("params/vehicles").join(name))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn sim_from_str(text: &str, dt_us: u64) -> Simulation {
+    Simulation::new(vehicle_from_str(text), dt_us)
+}
+
+/// Reads a reference trajectory CSV (`#` comments, a header, then numbers).
+pub struct RefTrajectory {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl RefTrajectory {
+    pub fn read(path: &Path) -> Self {
+        let text =
+            std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut columns = Vec::new();
+        let mut rows = Vec::new();
+        for line in text.lines() {
+            if line.starts_with('#') || line.trim().is_empty() {
+                continue;
+            }
+            if columns.is_empty() {
+                columns = line.split(',').map(|s| s.trim().to_string()).collect();
+                continue;
+            }
+            rows.push(
+                line.split(',')
+                    .map(|s| s.trim().parse::<f64>().unwrap())
+                    .collect(),
+            );
+        }
+        Self { columns, rows }
+    }
+
+    pub fn col(&self, name: &str) -> usize {
+        self.columns
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    }
+
+    /// Value of column `name` at the row whose t is closest to `t`.
+    pub fn at(&self, name: &str, t: f64) -> f64 {
+        let (ti, ci) = (self.col("t"), self.col(name));
+        let row = self
+            .rows
+            .iter()
+            .min_by(|a, b| (a[ti] - t).abs().total_cmp(&(b[ti] - t).abs()))
+            .unwrap();
+        row[ci]
+    }
+}
+
+/// A cube-ish submerged test body: 10 kg, CG at CO, CB 5 cm above, inertia 0.2 kg·m².
+pub fn submerged_body(volume_m3: f64, extra: &str) -> String {
+    format!(
+        r#"
+[vehicle]
+name = "test-body"
+kind = "submerged"
+
+[environment]
+water_density_kg_m3 = 1000.0
+gravity_m_s2 = 9.81
+seafloor_depth_m = 1000.0
+
+[body]
+mass_kg = 10.0
+inertia_kg_m2 = [0.2, 0.3, 0.4]
+cg_m = [0.0, 0.0, 0.0]
+cb_m = [0.0, 0.0, -0.05]
+displaced_volume_m3 = {volume_m3}
+height_m = 0.3
+
+{extra}
+"#
+    )
+}

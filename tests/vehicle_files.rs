@@ -1,0 +1,151 @@
+//! Bad vehicle files give errors that name the file, the line and column, the key and what
+//! was expected; non-physical values say why. Nothing panics.
+
+mod common;
+use common::*;
+use marine_sitl::config::{build_vehicle, parse_vehicle_str, ConfigError};
+use std::path::Path;
+
+fn error_of(text: &str) -> String {
+    let path = Path::new("params/vehicles/bad.toml");
+    match parse_vehicle_str(text, path).and_then(|f| build_vehicle(&f, path)) {
+        Ok(_) => panic!("accepted a bad file"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn good() -> String {
+    submerged_body(0.01, "")
+}
+
+#[test]
+fn unknown_key_is_named_with_its_line() {
+    let text = good().replace("mass_kg = 10.0", "mass_kg = 10.0\nmas_kg = 3.0");
+    let e = error_of(&text);
+    assert!(e.contains("bad.toml"), "{e}");
+    assert!(e.contains("line 13, column 1"), "{e}");
+    assert!(e.contains("unknown field `mas_kg`"), "{e}");
+    assert!(e.contains("mass_kg"), "lists the expected keys: {e}");
+}
+
+#[test]
+fn wrong_type_says_what_was_expected() {
+    let text = good().replace("mass_kg = 10.0", "mass_kg = \"heavy\"");
+    let e = error_of(&text);
+    assert!(
+        e.contains("bad.toml") && e.contains("line 12, column 11"),
+        "{e}"
+    );
+    assert!(
+        e.contains("invalid type: string \"heavy\", expected f64"),
+        "{e}"
+    );
+}
+
+#[test]
+fn missing_field_is_named() {
+    let text = good().replace("displaced_volume_m3 = 0.01\n", "");
+    let e = error_of(&text);
+    assert!(e.contains("missing field `displaced_volume_m3`"), "{e}");
+    assert!(e.contains("line"), "{e}");
+}
+
+#[test]
+fn wrong_matrix_shape_is_explained() {
+    let text = good().replace(
+        "inertia_kg_m2 = [0.2, 0.3, 0.4]",
+        "inertia_kg_m2 = [0.2, 0.3]",
+    );
+    let e = error_of(&text);
+    assert!(
+        e.contains("expected 3 numbers (the diagonal) or 3 rows of 3 numbers"),
+        "{e}"
+    );
+    assert!(e.contains("line 13, column 17"), "{e}");
+}
+
+#[test]
+fn syntax_error_names_line_and_column() {
+    let text = good().replace("mass_kg = 10.0", "mass_kg = = 10.0");
+    let e = error_of(&text);
+    assert!(
+        e.contains("bad.toml") && e.contains("line 12, column 11"),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_physical_values_say_why() {
+    let cases = [
+        (
+            "mass_kg = 10.0",
+            "mass_kg = -1.0",
+            "body.mass_kg: must be positive, got -1",
+        ),
+        (
+            "mass_kg = 10.0",
+            "mass_kg = 0.0",
+            "body.mass_kg: must be positive, got 0",
+        ),
+        (
+            "inertia_kg_m2 = [0.2, 0.3, 0.4]",
+            "inertia_kg_m2 = [0.2, -0.3, 0.4]",
+            "not positive definite",
+        ),
+        (
+            "inertia_kg_m2 = [0.2, 0.3, 0.4]",
+            "inertia_kg_m2 = [[0.2, 0.5, 0.0], [0.5, 0.3, 0.0], [0.0, 0.0, 0.4]]",
+            "not positive definite",
+        ),
+        (
+            "inertia_kg_m2 = [0.2, 0.3, 0.4]",
+            "inertia_kg_m2 = [[0.2, 0.01, 0.0], [0.0, 0.3, 0.0], [0.0, 0.0, 0.4]]",
+            "must be symmetric",
+        ),
+        (
+            "displaced_volume_m3 = 0.01",
+            "displaced_volume_m3 = -0.01",
+            "body.displaced_volume_m3: must be zero or positive",
+        ),
+        (
+            "height_m = 0.3",
+            "height_m = 0.0",
+            "body.height_m: must be positive",
+        ),
+        (
+            "water_density_kg_m3 = 1000.0",
+            "water_density_kg_m3 = 0.0",
+            "environment.water_density_kg_m3",
+        ),
+    ];
+    for (from, to, want) in cases {
+        let e = error_of(&good().replace(from, to));
+        assert!(e.contains("bad.toml") && e.contains(want), "{to}: {e}");
+    }
+}
+
+#[test]
+fn a_surface_craft_must_float_where_its_restoring_matrix_says() {
+    let text = r#"
+[vehicle]
+name = "raft"
+kind = "surface"
+[body]
+mass_kg = 100.0
+inertia_kg_m2 = [10, 20, 25]
+displaced_volume_m3 = 0.05
+[hydrostatics]
+waterplane_area_m2 = 1.0
+gm_transverse_m = 0.5
+gm_longitudinal_m = 2.0
+"#;
+    let e = error_of(text);
+    assert!(e.contains("must float at z = 0"), "{e}");
+}
+
+#[test]
+fn a_missing_file_is_an_error_not_a_panic() {
+    let e = marine_sitl::config::load_vehicle(Path::new("no/such/vehicle.toml")).unwrap_err();
+    assert!(matches!(e, ConfigError::Io { .. }));
+    assert!(e.to_string().contains("no/such/vehicle.toml"));
+}
