@@ -1,6 +1,7 @@
 //! The command line: argument parsing (clap) and the commands, each in its own module.
 
 mod check;
+pub use check::report as check_report;
 mod simulate;
 
 use clap::{Parser, Subcommand};

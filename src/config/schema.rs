@@ -186,6 +186,18 @@ pub struct CrossFlowSection {
     pub drag_coefficient: Option<f64>,
     #[serde(default = "default_strips")]
     pub strips: usize,
+    /// `trapezoid` (the integral over the length) or `node_sum` (PythonVehicleSimulator's
+    /// sum of strips + 1 nodes, each a full strip wide).
+    #[serde(default)]
+    pub integration: StripIntegration,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StripIntegration {
+    #[default]
+    Trapezoid,
+    NodeSum,
 }
 
 fn default_strips() -> usize {

@@ -9,7 +9,7 @@ use crate::actuators::thruster_table::ThrusterTable;
 use crate::actuators::{Actuator, ActuatorKind, Battery, PwmMap, TableThruster, MAX_ACTUATORS};
 use crate::math::{unit_quat_of, Euler, GeoPoint};
 use crate::physics::fossen::hmtrx;
-use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag};
+use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag, StripRule};
 use crate::physics::marine::SeafloorContact;
 use crate::physics::{BodyState, Environment, MarineBody, Restoring};
 use crate::vehicle::{ChannelMap, ControlMap, Vehicle};
@@ -445,6 +445,10 @@ fn build_body(
                 None => hoerner(beam, draft),
             },
             strips: cf.strips,
+            rule: match cf.integration {
+                StripIntegration::Trapezoid => StripRule::Trapezoid,
+                StripIntegration::NodeSum => StripRule::NodeSum,
+            },
         });
     }
     if let Some(hl) = &hy.hull_lift_drag {

@@ -63,12 +63,20 @@ pub struct CrossFlowDrag {
     pub draft: f64,
     pub drag_coefficient: f64,
     pub strips: usize,
+    pub rule: StripRule,
+}
+
+/// How the strip integral is summed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StripRule {
+    /// The trapezoidal rule over `strips` equal intervals: the integral over the length.
+    Trapezoid,
+    /// gnc.py's `crossFlowDrag`: the `strips + 1` node values each times a full strip width,
+    /// i.e. a hull one strip longer (5 % more drag at 20 strips). For matching that model.
+    NodeSum,
 }
 
 impl CrossFlowDrag {
-    /// Integrated with the trapezoidal rule over `strips` equal intervals. (gnc.py sums the
-    /// `strips + 1` node values each with the full width, which overstates a uniform flow's
-    /// drag by 1/strips.)
     pub fn force(&self, nu_r: &Vector6<f64>, rho: f64) -> Vector6<f64> {
         let (v_r, r) = (nu_r[1], nu_r[5]);
         let n = self.strips.max(1);
@@ -77,7 +85,12 @@ impl CrossFlowDrag {
         let (mut y, mut nm) = (0.0, 0.0);
         for i in 0..=n {
             let x = -self.length / 2.0 + i as f64 * dx;
-            let w = if i == 0 || i == n { 0.5 * dx } else { dx };
+            let end = i == 0 || i == n;
+            let w = if end && self.rule == StripRule::Trapezoid {
+                0.5 * dx
+            } else {
+                dx
+            };
             let vl = v_r + x * r;
             let ucf = vl.abs() * vl;
             y -= k * ucf * w;

@@ -1,0 +1,246 @@
+//! The vehicle catalogue: every file loads and validates, and ArduSub's own mixing moves the
+//! BlueROV2s the way the pilot asked.
+
+mod common;
+use common::*;
+use marine_sitl::Simulation;
+
+const ALL: [&str; 7] = [
+    "bluerov2.toml",
+    "bluerov2_heavy.toml",
+    "otter.toml",
+    "remus100.toml",
+    "asv_twin.toml",
+    "asv_rudder.toml",
+    "auv_2d.toml",
+];
+
+#[test]
+fn every_catalogue_vehicle_loads_and_checks() {
+    for name in ALL {
+        let v = load(name);
+        let report = marine_sitl::cli::check_report(&v);
+        assert!(report.contains("valid"), "{name}");
+        assert!(report.contains("allocation matrix"), "{name}");
+        let mut sim = Simulation::new(v, 1000);
+        for i in 0..sim.vehicle.actuators.len() {
+            sim.set_command(i, 0.5);
+        }
+        sim.advance(5_000_000);
+        assert!(
+            sim.state.body.position_ned.iter().all(|x| x.is_finite()),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn actuator_names_are_the_ones_the_issue_names() {
+    let names = |f: &str| {
+        load(f)
+            .actuators
+            .iter()
+            .map(|a| a.name.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names("otter.toml"), ["port", "starboard"]);
+    assert_eq!(
+        names("remus100.toml"),
+        ["propeller", "rudder", "stern_plane"]
+    );
+    assert_eq!(load("bluerov2.toml").actuators.len(), 6);
+    assert_eq!(load("bluerov2_heavy.toml").actuators.len(), 8);
+}
+
+/// ArduSub's AP_Motors6DOF factor table (roll, pitch, yaw, throttle, forward, lateral) per
+/// motor, from ../shared/reference/bluerov2_params.json.
+fn mixer(frame: &str) -> Vec<[f64; 6]> {
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(reference("bluerov2_params.json")).unwrap())
+            .unwrap();
+    json["ardusub_mixer"][frame]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let v: Vec<f64> = r
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            [v[0], v[1], v[2], v[3], v[4], v[5]]
+        })
+        .collect()
+}
+
+/// PWM per motor for a pilot input (roll, pitch, yaw, throttle, forward, lateral), as
+/// calc_thrust_to_pwm does: 1500 + 400·thrust.
+fn ardusub_pwm(table: &[[f64; 6]], input: [f64; 6]) -> Vec<f64> {
+    table
+        .iter()
+        .map(|f| {
+            let t: f64 = f.iter().zip(input).map(|(a, b)| a * b).sum();
+            1500.0 + 400.0 * t.clamp(-1.0, 1.0)
+        })
+        .collect()
+}
+
+/// Runs a vehicle for `secs` with these motor PWMs through its ArduPilot channel map and
+/// returns the body velocity and rates at the end.
+fn respond(vehicle: &str, pwm: &[f64], secs: f64) -> Simulation {
+    let mut sim = Simulation::new(load(vehicle), 1000);
+    sim.state.body.position_ned.z = 3.0;
+    let chans = sim.vehicle.ardupilot_channels.clone();
+    for c in &chans {
+        sim.set_command(c.actuator, c.pwm.to_command(pwm[c.channel - 1]));
+    }
+    sim.advance((secs * 1e6) as u64);
+    sim
+}
+
+#[test]
+fn the_forward_pattern_is_the_one_ardusub_sends() {
+    let table = mixer("VECTORED (BlueROV2 standard, 6)");
+    let pwm = ardusub_pwm(&table, [0.0, 0.0, 0.0, 0.0, 0.3, 0.0]);
+    assert_eq!(pwm, [1380.0, 1380.0, 1620.0, 1620.0, 1500.0, 1500.0]);
+}
+
+fn pilot_moves_the_vehicle(vehicle: &str, frame: &str) {
+    let table = mixer(frame);
+    let neutral = respond(vehicle, &ardusub_pwm(&table, [0.0; 6]), 1.5);
+    let (v0, w0) = (
+        neutral.state.body.velocity_body,
+        neutral.state.body.rates_body,
+    );
+
+    let fwd = respond(
+        vehicle,
+        &ardusub_pwm(&table, [0.0, 0.0, 0.0, 0.0, 0.5, 0.0]),
+        1.5,
+    );
+    let v = fwd.state.body.velocity_body;
+    assert!(
+        v.x > 0.2 && v.x > 5.0 * v.y.abs(),
+        "{vehicle}: forward is forward: {v:?}"
+    );
+    assert!(
+        fwd.state.body.rates_body.z.abs() < 0.05,
+        "{vehicle}: and does not yaw"
+    );
+
+    let right = respond(
+        vehicle,
+        &ardusub_pwm(&table, [0.0, 0.0, 0.0, 0.0, 0.0, 0.5]),
+        1.5,
+    );
+    let v = right.state.body.velocity_body;
+    assert!(
+        v.y > 0.15 && v.y > 5.0 * v.x.abs(),
+        "{vehicle}: right is right: {v:?}"
+    );
+
+    let yaw = respond(
+        vehicle,
+        &ardusub_pwm(&table, [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]),
+        1.5,
+    );
+    let r = yaw.state.body.rates_body.z;
+    assert!(
+        r > 0.2,
+        "{vehicle}: yaw right turns clockwise seen from above: r = {r}"
+    );
+    assert!(yaw.state.body.velocity_body.xy().norm() < 0.05);
+
+    let up = respond(
+        vehicle,
+        &ardusub_pwm(&table, [0.0, 0.0, 0.0, 0.5, 0.0, 0.0]),
+        1.5,
+    );
+    let w = up.state.body.velocity_ned().z;
+    assert!(
+        w < neutral.state.body.velocity_ned().z - 0.2,
+        "{vehicle}: up is up: w {w} vs neutral {}",
+        v0.z
+    );
+    let _ = w0;
+}
+
+#[test]
+fn ardusub_vectored_mixing_moves_the_bluerov2_as_asked() {
+    pilot_moves_the_vehicle("bluerov2.toml", "VECTORED (BlueROV2 standard, 6)");
+}
+
+#[test]
+fn ardusub_vectored_6dof_mixing_moves_the_heavy_as_asked() {
+    pilot_moves_the_vehicle("bluerov2_heavy.toml", "VECTORED_6DOF (BlueROV2 Heavy, 8)");
+    // The Heavy's four verticals also roll and pitch as asked.
+    let table = mixer("VECTORED_6DOF (BlueROV2 Heavy, 8)");
+    let roll = respond(
+        "bluerov2_heavy.toml",
+        &ardusub_pwm(&table, [0.3, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        0.3,
+    );
+    assert!(
+        roll.state.body.rates_body.x > 0.1,
+        "roll right: p = {}",
+        roll.state.body.rates_body.x
+    );
+    let pitch = respond(
+        "bluerov2_heavy.toml",
+        &ardusub_pwm(&table, [0.0, 0.3, 0.0, 0.0, 0.0, 0.0]),
+        0.3,
+    );
+    assert!(
+        pitch.state.body.rates_body.y > 0.1,
+        "pitch up: q = {}",
+        pitch.state.body.rates_body.y
+    );
+}
+
+#[test]
+fn positively_buoyant_bluerov2_floats_up_to_the_surface() {
+    let table = mixer("VECTORED (BlueROV2 standard, 6)");
+    let s = respond("bluerov2.toml", &ardusub_pwm(&table, [0.0; 6]), 60.0);
+    let z = s.state.body.position_ned.z;
+    // W/B = 0.983: all but 1.7 % of the 0.254 m frame under water, its top just out.
+    let v = &s.vehicle;
+    let frac = v.body.weight(&v.environment) / v.body.buoyancy(&v.environment);
+    assert!(
+        (z - 0.254 * (frac - 0.5)).abs() < 1e-3,
+        "floats awash: CO at {z} m"
+    );
+    assert!(z - 0.127 < 0.0, "its top is out of the water");
+    assert!(
+        s.state.body.velocity_body.norm() < 1e-2,
+        "at rest: {:?}",
+        s.state.body.velocity_body
+    );
+}
+
+#[test]
+fn skid_steering_boats_turn_the_way_rover_expects() {
+    // Rover skid steering: more right throttle than left turns left (counter-clockwise).
+    for boat in ["otter.toml", "asv_twin.toml"] {
+        let mut pwm = [1500.0; 16];
+        pwm[0] = 1700.0; // throttle left
+        pwm[2] = 1900.0; // throttle right
+        let s = respond(boat, &pwm, 5.0);
+        assert!(s.state.body.velocity_body.x > 0.3, "{boat} moves forward");
+        assert!(
+            s.state.body.rates_body.z < -0.05,
+            "{boat} turns left: r = {}",
+            s.state.body.rates_body.z
+        );
+    }
+    // One thruster and a rudder: steering right (SERVO1 > 1500) turns right.
+    let mut pwm = [1500.0; 16];
+    pwm[0] = 1800.0;
+    pwm[2] = 1800.0;
+    let s = respond("asv_rudder.toml", &pwm, 8.0);
+    assert!(
+        s.state.body.rates_body.z > 0.1,
+        "asv_rudder turns right: r = {}",
+        s.state.body.rates_body.z
+    );
+}
