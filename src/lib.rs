@@ -7,6 +7,7 @@
 pub mod actuators;
 pub mod cli;
 pub mod config;
+pub mod link;
 pub mod math;
 pub mod output;
 pub mod physics;

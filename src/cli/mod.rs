@@ -1,6 +1,8 @@
 //! The command line: argument parsing (clap) and the commands, each in its own module.
 
 mod check;
+mod run;
+mod status;
 pub use check::report as check_report;
 mod simulate;
 
@@ -25,6 +27,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a vehicle open loop, as fast as possible, and write or summarise its trajectory.
     Simulate(simulate::SimulateArgs),
+    /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002.
+    Run(run::RunArgs),
     /// Validate a vehicle file and print derived quantities (weights, mass matrix, natural
     /// periods, allocation matrix, channel maps).
     Check {
@@ -51,5 +55,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Check { vehicle } => check::run(&vehicle),
+        Command::Run(args) => run::run(args),
     }
 }

@@ -1,0 +1,93 @@
+//! The terminal status line of `run`: a few updates a second on a terminal, plain event lines
+//! otherwise, nothing with `--quiet`.
+
+use crate::sim::Simulation;
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant};
+
+pub struct StatusLine {
+    quiet: bool,
+    tty: bool,
+    interval: Duration,
+    last: Instant,
+    last_sim_us: u64,
+    last_frames: u64,
+    pub link_state: String,
+}
+
+/// Link counters as the status line shows them.
+pub struct LinkCounters {
+    pub frames: u64,
+    pub duplicates: u64,
+    pub missed: u64,
+    pub malformed: u64,
+}
+
+impl StatusLine {
+    pub fn new(quiet: bool) -> Self {
+        let tty = std::io::stderr().is_terminal();
+        Self {
+            quiet,
+            tty,
+            interval: if tty {
+                Duration::from_millis(250)
+            } else {
+                Duration::from_secs(10)
+            },
+            last: Instant::now(),
+            last_sim_us: 0,
+            last_frames: 0,
+            link_state: String::new(),
+        }
+    }
+
+    /// A one-off event ("connected from …"), on its own line.
+    pub fn event(&mut self, text: &str) {
+        if self.quiet {
+            return;
+        }
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[K");
+        }
+        let _ = writeln!(err, "{text}");
+    }
+
+    /// Redraws the status line if it is due.
+    pub fn update(&mut self, sim: &Simulation, c: &LinkCounters) {
+        if self.quiet || self.last.elapsed() < self.interval {
+            return;
+        }
+        let wall = self.last.elapsed().as_secs_f64();
+        let rtf = sim.time_us.saturating_sub(self.last_sim_us) as f64 * 1e-6 / wall;
+        let rate = c.frames.saturating_sub(self.last_frames) as f64 / wall;
+        self.last = Instant::now();
+        self.last_sim_us = sim.time_us;
+        self.last_frames = c.frames;
+        let k = &sim.state.body;
+        let e = k.euler();
+        let heading = e.yaw.to_degrees().rem_euclid(360.0);
+        let line = format!(
+            "t {:>9.3} s  RTF {:>5.2}×  {:>5.0} Hz  frames {} dup {} miss {}{}  N {:.2} E {:.2} m  depth {:.2} m  hdg {:>5.1}°  {}",
+            sim.time_us as f64 * 1e-6,
+            rtf,
+            rate,
+            c.frames,
+            c.duplicates,
+            c.missed,
+            if c.malformed > 0 { format!(" bad {}", c.malformed) } else { String::new() },
+            k.position_ned.x,
+            k.position_ned.y,
+            k.position_ned.z,
+            heading,
+            self.link_state
+        );
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[K{line}");
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+        let _ = err.flush();
+    }
+}

@@ -1,0 +1,342 @@
+//! ArduPilot's JSON SITL backend (libraries/SITL/SIM_JSON.cpp), as PROTOCOLS.md §1 describes.
+//!
+//! ArduPilot sends one binary servo packet per physics step and blocks until a JSON reply
+//! parses; we answer every packet, once, to its sender. Lockstep is by `frame_count`: equal =
+//! duplicate (same reply again, no step), lower = ArduPilot restarted (reset the vehicle), a
+//! gap = missed frames (stepped and counted). The physics advances 1/frame_rate per frame.
+
+use super::channels::{apply_pwm, PwmMapKind};
+use super::ranging::downward_range;
+use crate::sim::{Kinematics, Simulation};
+use std::fmt::Write as _;
+use std::io;
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// 16-channel packet: `u16 magic, u16 frame_rate, u32 frame_count, u16 pwm[16]` (40 bytes).
+pub const MAGIC_16: u16 = 18458;
+/// 32-channel packet (`SERVO_32_ENABLE=1`): the same with `pwm[32]` (72 bytes).
+pub const MAGIC_32: u16 = 29569;
+/// The simulator's port for instance 0; instance N uses 9002 + 10·N.
+pub const DEFAULT_PORT: u16 = 9002;
+
+pub fn port_for_instance(instance: u16) -> u16 {
+    DEFAULT_PORT + 10 * instance
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServoPacket {
+    pub frame_rate: u16,
+    pub frame_count: u32,
+    /// PWM in µs, 0 = not driven; only the first `channels` are meaningful.
+    pub pwm: [u16; 32],
+    pub channels: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PacketError {
+    #[error("{len} bytes: a servo packet is 40 (16 channels) or 72 (32 channels) bytes")]
+    Length { len: usize },
+    #[error("{len} bytes with magic {magic}: expected {expected} for this length")]
+    Magic {
+        len: usize,
+        magic: u16,
+        expected: u16,
+    },
+    #[error("frame_rate 0 in frame {frame_count}: cannot step by 1/0 s")]
+    ZeroRate { frame_count: u32 },
+}
+
+/// Decodes a servo packet (little-endian, packed).
+pub fn parse_servo_packet(buf: &[u8]) -> Result<ServoPacket, PacketError> {
+    let (channels, expected) = match buf.len() {
+        40 => (16, MAGIC_16),
+        72 => (32, MAGIC_32),
+        len => return Err(PacketError::Length { len }),
+    };
+    let u16_at = |i: usize| u16::from_le_bytes([buf[i], buf[i + 1]]);
+    let magic = u16_at(0);
+    if magic != expected {
+        return Err(PacketError::Magic {
+            len: buf.len(),
+            magic,
+            expected,
+        });
+    }
+    let frame_rate = u16_at(2);
+    let frame_count = u32::from_le_bytes([buf[4], buf[5], buf[6], buf[7]]);
+    if frame_rate == 0 {
+        return Err(PacketError::ZeroRate { frame_count });
+    }
+    let mut pwm = [0u16; 32];
+    for (i, p) in pwm.iter_mut().enumerate().take(channels) {
+        *p = u16_at(8 + 2 * i);
+    }
+    Ok(ServoPacket {
+        frame_rate,
+        frame_count,
+        pwm,
+        channels,
+    })
+}
+
+/// Encodes a servo packet as ArduPilot does (for tests and tools).
+pub fn encode_servo_packet(frame_rate: u16, frame_count: u32, pwm: &[u16]) -> Vec<u8> {
+    let (n, magic) = if pwm.len() > 16 {
+        (32, MAGIC_32)
+    } else {
+        (16, MAGIC_16)
+    };
+    let mut out = Vec::with_capacity(8 + 2 * n);
+    out.extend_from_slice(&magic.to_le_bytes());
+    out.extend_from_slice(&frame_rate.to_le_bytes());
+    out.extend_from_slice(&frame_count.to_le_bytes());
+    for i in 0..n {
+        out.extend_from_slice(&pwm.get(i).copied().unwrap_or(0).to_le_bytes());
+    }
+    out
+}
+
+/// Writes the state reply, framed `"\n{...}\n"`, compact: no space after a colon (ArduPilot
+/// finds keys by substring and reads arrays with sscanf), no key whose name contains another's.
+pub fn format_state(out: &mut String, k: &Kinematics, range_m: Option<f64>) {
+    out.clear();
+    let q = k.attitude.quaternion();
+    let (g, a, p, v) = (
+        &k.rates_body,
+        &k.specific_force_body,
+        &k.position_ned,
+        &k.velocity_ned,
+    );
+    let _ = write!(
+        out,
+        "\n{{\"timestamp\":{}.{:06},\"imu\":{{\"gyro\":[{:.6},{:.6},{:.6}],\"accel_body\":[{:.6},{:.6},{:.6}]}},\
+         \"position\":[{:.6},{:.6},{:.6}],\"velocity\":[{:.6},{:.6},{:.6}],\"quaternion\":[{:.9},{:.9},{:.9},{:.9}]",
+        k.time_us / 1_000_000,
+        k.time_us % 1_000_000,
+        g.x,
+        g.y,
+        g.z,
+        a.x,
+        a.y,
+        a.z,
+        p.x,
+        p.y,
+        p.z,
+        v.x,
+        v.y,
+        v.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k
+    );
+    if let Some(r) = range_m {
+        let _ = write!(out, ",\"rng_1\":{r:.3}");
+    }
+    out.push_str("}\n");
+}
+
+/// What one packet was, for the lockstep bookkeeping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameKind {
+    /// The first packet of a session: answered with the current state, no step.
+    First,
+    /// The next frame; `missed` frames were skipped (and stepped over).
+    New { missed: u32 },
+    /// The same frame again: the same reply, no step.
+    Duplicate,
+    /// A lower frame count: ArduPilot restarted; the vehicle is back at its initial state.
+    Restart,
+}
+
+/// Counters shown on the status line.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    pub frames: u64,
+    pub duplicates: u64,
+    pub missed: u64,
+    pub restarts: u64,
+    pub malformed: u64,
+    pub last_error: Option<String>,
+    pub peer: Option<SocketAddr>,
+    pub frame_rate: u16,
+}
+
+/// The lockstep session, independent of any socket.
+#[derive(Debug)]
+pub struct ArduPilotLink {
+    last_count: Option<u32>,
+    /// Time and frame the current frame rate counts from (integer µs stay exact on average:
+    /// at 1200 Hz frames alternate 833 and 834 µs).
+    base_count: u32,
+    base_time_us: u64,
+    rate: u16,
+    reply: String,
+    max_range_m: f64,
+    pub stats: LinkStats,
+}
+
+impl Default for ArduPilotLink {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ArduPilotLink {
+    pub fn new() -> Self {
+        Self {
+            last_count: None,
+            base_count: 0,
+            base_time_us: 0,
+            rate: 0,
+            reply: String::with_capacity(512),
+            max_range_m: 50.0,
+            stats: LinkStats::default(),
+        }
+    }
+
+    fn rebase(&mut self, count: u32, rate: u16, time_us: u64) {
+        self.base_count = count;
+        self.base_time_us = time_us;
+        self.rate = rate;
+    }
+
+    /// Handles one datagram from `from`; returns the reply to send to it, if any. A malformed
+    /// packet is counted and dropped; the simulation is untouched.
+    pub fn handle(
+        &mut self,
+        datagram: &[u8],
+        from: SocketAddr,
+        sim: &mut Simulation,
+    ) -> Option<(&str, FrameKind)> {
+        let packet = match parse_servo_packet(datagram) {
+            Ok(p) => p,
+            Err(e) => {
+                self.stats.malformed += 1;
+                self.stats.last_error = Some(format!("packet from {from}: {e}"));
+                return None;
+            }
+        };
+        self.stats.peer = Some(from);
+        self.stats.frame_rate = packet.frame_rate;
+        let count = packet.frame_count;
+        let kind = match self.last_count {
+            None => FrameKind::First,
+            Some(last) if count == last => FrameKind::Duplicate,
+            Some(last) if count < last => FrameKind::Restart,
+            Some(last) => FrameKind::New {
+                missed: count - last - 1,
+            },
+        };
+        match kind {
+            FrameKind::Duplicate => {
+                self.stats.duplicates += 1;
+                return Some((&self.reply, kind));
+            }
+            FrameKind::Restart => {
+                self.stats.restarts += 1;
+                sim.reset();
+                self.rebase(count, packet.frame_rate, sim.time_us);
+            }
+            FrameKind::First => self.rebase(count, packet.frame_rate, sim.time_us),
+            FrameKind::New { missed } => {
+                self.stats.missed += u64::from(missed);
+                if packet.frame_rate != self.rate {
+                    let last = self.last_count.unwrap_or(count);
+                    let t = self.frame_time_us(last);
+                    self.rebase(last, packet.frame_rate, t);
+                }
+            }
+        }
+        self.stats.frames += 1;
+        self.last_count = Some(count);
+        apply_pwm(
+            sim,
+            PwmMapKind::ArduPilot,
+            1,
+            &packet.pwm[..packet.channels],
+        );
+        let target = self.frame_time_us(count);
+        if target > sim.time_us {
+            sim.advance(target - sim.time_us);
+        }
+        let k = sim.kinematics();
+        let range = downward_range(&k, sim.vehicle.environment.seafloor_depth, self.max_range_m);
+        format_state(&mut self.reply, &k, range);
+        Some((&self.reply, kind))
+    }
+
+    fn frame_time_us(&self, count: u32) -> u64 {
+        let frames = u64::from(count.wrapping_sub(self.base_count));
+        self.base_time_us
+            + (frames * 1_000_000 + u64::from(self.rate) / 2) / u64::from(self.rate.max(1))
+    }
+}
+
+/// The link on a UDP socket.
+pub struct ArduPilotServer {
+    socket: UdpSocket,
+    buf: [u8; 1024],
+    pub link: ArduPilotLink,
+}
+
+impl ArduPilotServer {
+    pub fn bind(addr: impl ToSocketAddrs) -> io::Result<Self> {
+        let socket = UdpSocket::bind(addr)?;
+        Ok(Self {
+            socket,
+            buf: [0; 1024],
+            link: ArduPilotLink::new(),
+        })
+    }
+
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// Waits up to `timeout` for one packet and answers it. Returns what it was, if any.
+    pub fn poll(
+        &mut self,
+        sim: &mut Simulation,
+        timeout: Duration,
+    ) -> io::Result<Option<FrameKind>> {
+        self.socket
+            .set_read_timeout(Some(timeout.max(Duration::from_micros(1))))?;
+        let (len, from) = match self.socket.recv_from(&mut self.buf) {
+            Ok(x) => x,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                ) =>
+            {
+                return Ok(None)
+            }
+            // A previous reply's ICMP "port unreachable" (the peer went away) is not fatal.
+            Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let datagram = &self.buf[..len];
+        match self.link.handle(datagram, from, sim) {
+            Some((reply, kind)) => {
+                match self.socket.send_to(reply.as_bytes(), from) {
+                    Ok(_) => {}
+                    Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => {}
+                    Err(e) => return Err(e),
+                }
+                Ok(Some(kind))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Serves until `stop` is set (checked at least every 50 ms).
+    pub fn serve_until(&mut self, sim: &mut Simulation, stop: &AtomicBool) -> io::Result<()> {
+        while !stop.load(Ordering::Relaxed) {
+            self.poll(sim, Duration::from_millis(50))?;
+        }
+        Ok(())
+    }
+}

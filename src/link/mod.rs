@@ -1,0 +1,7 @@
+//! Links to autopilots. A link turns the autopilot's outputs into actuator commands and the
+//! simulation's kinematics into the autopilot's sensor messages; it knows nothing of
+//! hydrodynamics (it only calls [`crate::sim::Simulation`]).
+
+pub mod ardupilot;
+pub mod channels;
+pub mod ranging;
