@@ -2,6 +2,7 @@
 
 mod check;
 mod run;
+mod run_mavlink;
 mod status;
 pub use check::report as check_report;
 mod simulate;
@@ -27,7 +28,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a vehicle open loop, as fast as possible, and write or summarise its trajectory.
     Simulate(simulate::SimulateArgs),
-    /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002.
+    /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002, or PX4 /
+    /// MAVLink HIL over TCP, UDP or serial (--link mavlink:…).
     Run(run::RunArgs),
     /// Validate a vehicle file and print derived quantities (weights, mass matrix, natural
     /// periods, allocation matrix, channel maps).

@@ -1,6 +1,6 @@
 //! `marine-sitl run`: serve an autopilot in lockstep.
 
-use super::status::{LinkCounters, StatusLine};
+use super::status::StatusLine;
 use super::CliError;
 use crate::config::load_vehicle;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
@@ -16,7 +16,9 @@ use std::time::{Duration, Instant};
 pub struct RunArgs {
     /// The vehicle file (TOML).
     pub vehicle: PathBuf,
-    /// Which autopilot protocol: `ardupilot` (JSON SITL backend over UDP).
+    /// The autopilot link: `ardupilot` (JSON SITL backend on UDP 9002), or MAVLink HIL:
+    /// `mavlink:tcpin:HOST:PORT` (PX4 SITL connects to 4560), `mavlink:udpin:HOST:PORT`,
+    /// `mavlink:udpout:HOST:PORT`, `mavlink:serial:DEVICE:BAUD` (HITL).
     #[arg(long, default_value = "ardupilot")]
     pub link: String,
     /// UDP port to bind (default 9002 + 10·instance).
@@ -43,134 +45,191 @@ pub struct RunArgs {
     /// Stop after this much wall-clock time (s); default: run until interrupted.
     #[arg(long)]
     pub exit_after: Option<f64>,
+    /// MAVLink: run in real time × X instead of lockstep.
+    #[arg(long)]
+    pub speedup: Option<f64>,
+    /// MAVLink: longest wait for an actuator reply in lockstep (ms).
+    #[arg(long, default_value_t = 10.0)]
+    pub lockstep_timeout_ms: f64,
+    /// MAVLink: seed of the sensor noise (the same seed gives the same run).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// MAVLink: exact sensor readings, no noise or bias.
+    #[arg(long)]
+    pub no_noise: bool,
+}
+
+/// What every link's loop reports to: the status line and the truth log.
+pub(super) struct RunOutputs {
+    log: Option<(TrajectoryWriter<BufWriter<File>>, PathBuf)>,
+    log_every_us: u64,
+    next_log_us: u64,
+    last_flush: Instant,
+    pub status: StatusLine,
+}
+
+impl RunOutputs {
+    fn new(args: &RunArgs, sim: &Simulation) -> Result<Self, CliError> {
+        let log = match &args.log {
+            None => None,
+            Some(path) => {
+                let io = |source| CliError::Io {
+                    path: path.clone(),
+                    source,
+                };
+                let file = File::create(path).map_err(io)?;
+                let names: Vec<&str> = sim
+                    .vehicle
+                    .actuators
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect();
+                let mut w = TrajectoryWriter::new(BufWriter::new(file), &names).map_err(io)?;
+                w.flush().map_err(io)?;
+                Some((w, path.clone()))
+            }
+        };
+        Ok(Self {
+            log,
+            log_every_us: (args.log_every.max(1e-6) * 1e6).round() as u64,
+            next_log_us: 0,
+            last_flush: Instant::now(),
+            status: StatusLine::new(args.quiet),
+        })
+    }
+
+    /// After the simulation advanced: a log row if one is due, a flush every second.
+    pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
+        if let Some((w, path)) = self.log.as_mut() {
+            let io = |source| CliError::Io {
+                path: path.clone(),
+                source,
+            };
+            if sim.time_us < self.next_log_us.saturating_sub(self.log_every_us) {
+                // The vehicle was reset (a new session): log from its new start.
+                self.next_log_us = 0;
+            }
+            if sim.time_us >= self.next_log_us {
+                w.write_row(sim).map_err(io)?;
+                self.next_log_us = sim.time_us + self.log_every_us;
+            }
+            if self.last_flush.elapsed() > Duration::from_secs(1) {
+                w.flush().map_err(io)?;
+                self.last_flush = Instant::now();
+            }
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> Result<(), CliError> {
+        if let Some((w, path)) = self.log.as_mut() {
+            w.flush().map_err(|source| CliError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        }
+        self.status.event("");
+        Ok(())
+    }
+}
+
+/// Loads the vehicle and prepares the simulation and outputs every link uses.
+pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
+    let vehicle = load_vehicle(&args.vehicle)?;
+    let sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
+    let outputs = RunOutputs::new(args, &sim)?;
+    Ok((sim, outputs))
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    if args.link != "ardupilot" {
-        return Err(CliError::Usage(format!(
-            "--link {}: unknown link (expected `ardupilot`)",
-            args.link
-        )));
-    }
     if !(args.dt.is_finite() && args.dt >= 1e-6 && args.dt <= 0.1) {
         return Err(CliError::Usage(format!(
             "--dt {}: must be between 1e-6 and 0.1 s",
             args.dt
         )));
     }
-    let vehicle = load_vehicle(&args.vehicle)?;
-    if vehicle.ardupilot_channels.is_empty() {
+    if args.link.starts_with("mavlink:") {
+        return super::run_mavlink::run(args);
+    }
+    if args.link != "ardupilot" {
+        return Err(CliError::Usage(format!(
+            "--link {}: unknown link (expected `ardupilot` or `mavlink:…`)",
+            args.link
+        )));
+    }
+    let (mut sim, mut out) = prepare(&args)?;
+    if sim.vehicle.ardupilot_channels.is_empty() {
         return Err(CliError::Usage(format!(
             "{}: has no [ardupilot] channel map, so ArduPilot's outputs would drive nothing",
             args.vehicle.display()
         )));
     }
-    let mut sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
     let port = args
         .port
         .unwrap_or_else(|| port_for_instance(args.instance));
     let addr = format!("{}:{}", args.bind, port);
-    let io_err = |path: &str, source| CliError::Io {
-        path: PathBuf::from(path),
+    let io_err = |source| CliError::Io {
+        path: PathBuf::from(&addr),
         source,
     };
-    let mut server = ArduPilotServer::bind(&addr).map_err(|e| io_err(&addr, e))?;
-    let local = server.local_addr().map_err(|e| io_err(&addr, e))?;
+    let mut server = ArduPilotServer::bind(&addr).map_err(io_err)?;
+    let local = server.local_addr().map_err(io_err)?;
 
-    let mut log = match &args.log {
-        None => None,
-        Some(path) => {
-            let file = File::create(path).map_err(|source| CliError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            let names: Vec<&str> = sim
-                .vehicle
-                .actuators
-                .iter()
-                .map(|a| a.name.as_str())
-                .collect();
-            let mut w = TrajectoryWriter::new(BufWriter::new(file), &names).map_err(|source| {
-                CliError::Io {
-                    path: path.clone(),
-                    source,
-                }
-            })?;
-            w.flush().map_err(|source| CliError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            Some(w)
-        }
-    };
-    let log_every_us = ((args.log_every.max(1e-6)) * 1e6).round() as u64;
-    let mut next_log_us = 0;
-    let mut last_flush = Instant::now();
-
-    let mut status = StatusLine::new(args.quiet);
-    status.link_state = format!("waiting for ArduPilot on :{}", local.port());
-    status.event(&format!(
+    out.status.link_state = format!("waiting for ArduPilot on :{}", local.port());
+    out.status.event(&format!(
         "marine-sitl: {} — waiting for ArduPilot on {local} (JSON backend; start it with --model JSON)",
         sim.vehicle.name
     ));
     let started = Instant::now();
     let mut reported_errors = 0;
     let mut peer = None;
-    loop {
-        if let Some(limit) = args.exit_after {
-            if started.elapsed().as_secs_f64() >= limit {
-                break;
-            }
-        }
+    while args
+        .exit_after
+        .is_none_or(|limit| started.elapsed().as_secs_f64() < limit)
+    {
         let kind = server
             .poll(&mut sim, Duration::from_millis(50))
-            .map_err(|e| io_err(&addr, e))?;
+            .map_err(io_err)?;
         let stats = &server.link.stats;
         if stats.peer != peer {
             peer = stats.peer;
             if let Some(p) = peer {
-                status.link_state = format!("connected from {p}");
-                status.event(&format!("connected from {p} at {} Hz", stats.frame_rate));
+                out.status.link_state = format!("connected from {p}");
+                out.status
+                    .event(&format!("connected from {p} at {} Hz", stats.frame_rate));
             }
         }
         if kind == Some(FrameKind::Restart) {
-            status.event(&format!(
+            out.status.event(&format!(
                 "ArduPilot restarted (frame count went back); vehicle reset to its initial state (restart {})",
                 stats.restarts
             ));
-            next_log_us = 0;
         }
         if stats.malformed > reported_errors {
             if reported_errors == 0 {
                 if let Some(e) = &stats.last_error {
-                    status.event(&format!(
+                    out.status.event(&format!(
                         "dropped a malformed {e} (further ones are only counted)"
                     ));
                 }
             }
             reported_errors = stats.malformed;
         }
-        if let Some(w) = log.as_mut() {
-            if kind.is_some() && sim.time_us >= next_log_us {
-                w.write_row(&sim).map_err(|e| io_err("log", e))?;
-                next_log_us = sim.time_us + log_every_us;
-            }
-            if last_flush.elapsed() > Duration::from_secs(1) {
-                w.flush().map_err(|e| io_err("log", e))?;
-                last_flush = Instant::now();
-            }
+        if kind.is_some() {
+            out.after_step(&sim)?;
         }
-        let c = LinkCounters {
-            frames: stats.frames,
-            duplicates: stats.duplicates,
-            missed: stats.missed,
-            malformed: stats.malformed,
-        };
-        status.update(&sim, &c);
+        let counters = format!(
+            "frames {} dup {} miss {}{}",
+            stats.frames,
+            stats.duplicates,
+            stats.missed,
+            if stats.malformed > 0 {
+                format!(" bad {}", stats.malformed)
+            } else {
+                String::new()
+            }
+        );
+        out.status.update(&sim, stats.frames, &counters);
     }
-    if let Some(mut w) = log {
-        w.flush().map_err(|e| io_err("log", e))?;
-    }
-    status.event("");
-    Ok(())
+    out.finish()
 }

@@ -15,14 +15,6 @@ pub struct StatusLine {
     pub link_state: String,
 }
 
-/// Link counters as the status line shows them.
-pub struct LinkCounters {
-    pub frames: u64,
-    pub duplicates: u64,
-    pub missed: u64,
-    pub malformed: u64,
-}
-
 impl StatusLine {
     pub fn new(quiet: bool) -> Self {
         let tty = std::io::stderr().is_terminal();
@@ -53,29 +45,27 @@ impl StatusLine {
         let _ = writeln!(err, "{text}");
     }
 
-    /// Redraws the status line if it is due.
-    pub fn update(&mut self, sim: &Simulation, c: &LinkCounters) {
+    /// Redraws the status line if it is due. `frames` is the link's count of exchanges (for
+    /// the rate); `counters` its own tallies, already worded.
+    pub fn update(&mut self, sim: &Simulation, frames: u64, counters: &str) {
         if self.quiet || self.last.elapsed() < self.interval {
             return;
         }
         let wall = self.last.elapsed().as_secs_f64();
         let rtf = sim.time_us.saturating_sub(self.last_sim_us) as f64 * 1e-6 / wall;
-        let rate = c.frames.saturating_sub(self.last_frames) as f64 / wall;
+        let rate = frames.saturating_sub(self.last_frames) as f64 / wall;
         self.last = Instant::now();
         self.last_sim_us = sim.time_us;
-        self.last_frames = c.frames;
+        self.last_frames = frames;
         let k = &sim.state.body;
         let e = k.euler();
         let heading = e.yaw.to_degrees().rem_euclid(360.0);
         let line = format!(
-            "t {:>9.3} s  RTF {:>5.2}×  {:>5.0} Hz  frames {} dup {} miss {}{}  N {:.2} E {:.2} m  depth {:.2} m  hdg {:>5.1}°  {}",
+            "t {:>9.3} s  RTF {:>5.2}×  {:>5.0} Hz  {}  N {:.2} E {:.2} m  depth {:.2} m  hdg {:>5.1}°  {}",
             sim.time_us as f64 * 1e-6,
             rtf,
             rate,
-            c.frames,
-            c.duplicates,
-            c.missed,
-            if c.malformed > 0 { format!(" bad {}", c.malformed) } else { String::new() },
+            counters,
             k.position_ned.x,
             k.position_ned.y,
             k.position_ned.z,

@@ -4,4 +4,8 @@
 
 pub mod ardupilot;
 pub mod channels;
+pub mod hil;
+pub mod hil_runner;
+pub mod mavlink_codec;
 pub mod ranging;
+pub mod transport;

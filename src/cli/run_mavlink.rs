@@ -1,0 +1,135 @@
+//! `marine-sitl run --link mavlink:…`: MAVLink HIL for PX4 SITL, HITL and scripts.
+
+use super::run::{prepare, RunArgs};
+use super::CliError;
+use crate::link::hil::HilSession;
+use crate::link::hil_runner::{serve, ClockOptions, LinkEvent};
+use crate::link::transport::{LinkSpec, Transport};
+use crate::sensors::SensorSuite;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+pub fn run(args: RunArgs) -> Result<(), CliError> {
+    let spec = LinkSpec::parse(&args.link).map_err(|e| CliError::Usage(format!("--link {e}")))?;
+    if let Some(s) = args.speedup {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(CliError::Usage(format!("--speedup {s}: must be positive")));
+        }
+    }
+    let (mut sim, mut out) = prepare(&args)?;
+    let sensors = SensorSuite::for_vehicle(&sim.vehicle, (!args.no_noise).then_some(args.seed))
+        .map_err(|e| CliError::Usage(format!("{}: {e}", args.vehicle.display())))?;
+    let utc_us = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64);
+    let mut session = HilSession::new(sensors, sim.vehicle.kind, utc_us);
+    let clock = ClockOptions {
+        speedup: args.speedup,
+        lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout_ms.max(0.1) * 1e-3),
+    };
+
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|source| CliError::Io {
+            path: PathBuf::from("tokio runtime"),
+            source,
+        })?;
+    let stop = Arc::new(AtomicBool::new(false));
+    if let Some(limit) = args.exit_after {
+        let flag = stop.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_secs_f64(limit.max(0.0)));
+            flag.store(true, Ordering::Relaxed);
+        });
+    }
+    let link_err = |source| CliError::Io {
+        path: PathBuf::from(&args.link),
+        source,
+    };
+    let mut error: Option<CliError> = None;
+    runtime.block_on(async {
+        let mut transport = Transport::open(&spec).await.map_err(link_err)?;
+        let local = transport.describe();
+        out.status.event(&format!(
+            "marine-sitl: {} — MAVLink HIL on {local}{}",
+            sim.vehicle.name,
+            match args.speedup {
+                Some(s) => format!(", real time × {s}"),
+                None => ", lockstep once the autopilot asks".to_string(),
+            }
+        ));
+        let mut reported = 0;
+        let mut peer_state = format!("waiting on {local}");
+        let started = Instant::now();
+        serve(
+            &mut transport,
+            &mut sim,
+            &mut session,
+            clock,
+            &stop,
+            |event, sim, session| {
+                match event {
+                    LinkEvent::Connected(p) => {
+                        peer_state = format!("connected from {p}");
+                        out.status.event(&format!("connected from {p}"));
+                    }
+                    LinkEvent::Disconnected => {
+                        peer_state = format!("peer left; waiting on {local}");
+                        out.status
+                            .event("peer disconnected; waiting for it to come back");
+                    }
+                    LinkEvent::Step => {
+                        if let Err(e) = out.after_step(sim) {
+                            error.get_or_insert(e);
+                        }
+                    }
+                }
+                let st = &session.stats;
+                if st.malformed > reported {
+                    if reported == 0 {
+                        if let Some(e) = &st.last_error {
+                            out.status.event(&format!(
+                                "dropped a malformed frame: {e} (further ones are only counted)"
+                            ));
+                        }
+                    }
+                    reported = st.malformed;
+                }
+                let mode = if session.got_actuators
+                    && session.lockstep_requested
+                    && args.speedup.is_none()
+                {
+                    "lockstep"
+                } else {
+                    "free-run"
+                };
+                out.status.link_state = format!(
+                    "{peer_state} [{mode}{}, up {:.0} s]",
+                    if session.armed { ", armed" } else { "" },
+                    started.elapsed().as_secs_f64()
+                );
+                let counters = format!(
+                    "sensor {} act {} timeouts {}{}",
+                    st.sensor_messages,
+                    st.actuator_messages + st.servo_messages,
+                    st.lockstep_timeouts,
+                    if st.malformed > 0 {
+                        format!(" bad {}", st.malformed)
+                    } else {
+                        String::new()
+                    }
+                );
+                out.status.update(sim, st.sensor_messages, &counters);
+            },
+        )
+        .await
+        .map_err(link_err)
+    })?;
+    if let Some(e) = error {
+        return Err(e);
+    }
+    out.finish()
+}

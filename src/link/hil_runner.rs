@@ -1,0 +1,120 @@
+//! The clock of a MAVLink HIL link: lockstep as PX4 needs it, or real time.
+//!
+//! Before the peer's first actuator message the simulation runs free at real time (× the
+//! speed-up). Once HIL_ACTUATOR_CONTROLS asks for lockstep: send sensors(t_k), wait — bounded,
+//! never forever — for the next actuator message, step, send sensors(t_k + 4 ms). A reply
+//! that does not come in time is counted and the step goes on with the last controls, so
+//! arming (when PX4 may be slow to answer) cannot deadlock. Time never goes back while the
+//! peer is connected; without a peer (a TCP server waiting) the simulation holds still.
+
+use super::hil::{HilSession, SENSOR_STEP_US};
+use super::transport::{Received, Transport};
+use crate::sim::Simulation;
+use std::io;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+use tokio::time::Instant;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockOptions {
+    /// Real time × this factor, never lockstep. `None`: lockstep when the peer asks for it.
+    pub speedup: Option<f64>,
+    /// Longest wait for an actuator reply in lockstep.
+    pub lockstep_timeout: Duration,
+}
+
+impl Default for ClockOptions {
+    fn default() -> Self {
+        Self {
+            speedup: None,
+            lockstep_timeout: Duration::from_millis(10),
+        }
+    }
+}
+
+/// What the loop tells its observer (status line, log).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkEvent {
+    Connected(String),
+    Disconnected,
+    /// One sensor step was simulated.
+    Step,
+}
+
+/// Serves the peer on `transport` until `stop` is set.
+pub async fn serve(
+    transport: &mut Transport,
+    sim: &mut Simulation,
+    session: &mut HilSession,
+    clock: ClockOptions,
+    stop: &AtomicBool,
+    mut observe: impl FnMut(&LinkEvent, &Simulation, &HilSession),
+) -> io::Result<()> {
+    let mut buf = vec![0u8; 4096];
+    // Wall-clock anchor of real-time pacing: (instant, simulation time then).
+    let mut anchor: Option<(Instant, u64)> = None;
+    while !stop.load(Ordering::Relaxed) {
+        if !transport.has_peer() {
+            let deadline = Instant::now() + Duration::from_millis(100);
+            if let Received::Data { len, new_peer } = transport.recv(&mut buf, deadline).await? {
+                if let Some(p) = new_peer {
+                    session.on_connect();
+                    observe(&LinkEvent::Connected(p), sim, session);
+                }
+                session.receive(&buf[..len], sim);
+                anchor = None;
+            }
+            continue;
+        }
+        if sim.time_us < SENSOR_STEP_US {
+            // PX4's clock starts at the first HIL_SENSOR's time: never at 0.
+            sim.advance(SENSOR_STEP_US - sim.time_us);
+        }
+        let sent = transport.send(session.emit(sim)).await?;
+        session.sent();
+        if !sent && !transport.has_peer() {
+            observe(&LinkEvent::Disconnected, sim, session);
+            continue;
+        }
+
+        let lockstep =
+            clock.speedup.is_none() && session.got_actuators && session.lockstep_requested;
+        let deadline = if lockstep {
+            anchor = None;
+            Instant::now() + clock.lockstep_timeout
+        } else {
+            let speed = clock.speedup.unwrap_or(1.0).max(1e-3);
+            let (t0, s0) = *anchor.get_or_insert((Instant::now(), sim.time_us));
+            t0 + Duration::from_secs_f64((sim.time_us + SENSOR_STEP_US - s0) as f64 * 1e-6 / speed)
+        };
+        loop {
+            match transport.recv(&mut buf, deadline).await? {
+                Received::Data { len, new_peer } => {
+                    if let Some(p) = new_peer {
+                        session.on_connect();
+                        observe(&LinkEvent::Connected(p), sim, session);
+                    }
+                    let actuators = session.receive(&buf[..len], sim);
+                    if lockstep && actuators > 0 {
+                        break;
+                    }
+                }
+                Received::Timeout => {
+                    if lockstep {
+                        session.stats.lockstep_timeouts += 1;
+                    }
+                    break;
+                }
+                Received::Disconnected => {
+                    observe(&LinkEvent::Disconnected, sim, session);
+                    break;
+                }
+            }
+        }
+        if transport.has_peer() {
+            sim.advance(SENSOR_STEP_US);
+            observe(&LinkEvent::Step, sim, session);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,37 @@
+//! Seeded Gaussian noise (PCG64, reproducible across platforms), or none at all.
+
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+
+pub struct Noise {
+    rng: Option<Pcg64Mcg>,
+}
+
+impl Noise {
+    pub fn seeded(seed: u64) -> Self {
+        Self {
+            rng: Some(Pcg64Mcg::seed_from_u64(seed)),
+        }
+    }
+
+    /// No noise: every draw is 0.
+    pub fn none() -> Self {
+        Self { rng: None }
+    }
+
+    pub fn scalar(&mut self, sigma: f64) -> f64 {
+        match &mut self.rng {
+            Some(rng) if sigma > 0.0 => {
+                let z: f64 = StandardNormal.sample(rng);
+                sigma * z
+            }
+            _ => 0.0,
+        }
+    }
+
+    pub fn vector(&mut self, sigma: f64) -> Vector3<f64> {
+        Vector3::new(self.scalar(sigma), self.scalar(sigma), self.scalar(sigma))
+    }
+}
