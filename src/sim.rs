@@ -4,7 +4,7 @@
 use crate::actuators::{PerActuator, MAX_ACTUATORS};
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::rk4_step;
-use crate::vehicle::{SimState, Vehicle};
+use crate::vehicle::{Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 /// Default physics step (µs): 1 kHz.

@@ -3,12 +3,13 @@
 
 use crate::actuators::{Actuator, Battery, FlowContext, PerActuator, PwmMap, MAX_ACTUATORS};
 use crate::config::schema::{SensorsSection, VehicleKind};
-use crate::math::quat_to_matrix;
 use crate::math::GeoPoint;
+use crate::math::{quat_derivative, quat_to_matrix};
 use crate::physics::integrator::Integrable;
 use crate::physics::marine::MarineEval;
+use crate::physics::wheeled::{Joints, WheeledRobot, MAX_JOINTS};
 use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody};
-use nalgebra::Vector6;
+use nalgebra::{Vector3, Vector6};
 
 /// One servo channel → one actuator, with the PWM mapping the link uses for it.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,12 +29,19 @@ pub struct ControlMap {
     pub reversed: bool,
 }
 
+/// How the vehicle moves: Fossen's dynamics in the water, or wheel kinematics on the ground.
+#[derive(Debug, Clone)]
+pub enum Dynamics {
+    Marine(MarineBody),
+    Wheeled(WheeledRobot),
+}
+
 #[derive(Debug, Clone)]
 pub struct Vehicle {
     pub name: String,
     pub description: String,
     pub kind: VehicleKind,
-    pub body: MarineBody,
+    pub dynamics: Dynamics,
     pub actuators: Vec<Actuator>,
     pub battery: Option<Battery>,
     /// Voltage the table thrusters see without a battery model (V).
@@ -48,17 +56,19 @@ pub struct Vehicle {
     pub sensors: SensorsSection,
 }
 
-/// The integrated state: the body and one state per actuator.
+/// The integrated state: the body, one state per actuator, and a wheeled robot's joints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimState {
     pub body: BodyState,
     pub actuators: PerActuator,
+    pub joints: Joints,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimDerivative {
     pub body: BodyDerivative,
     pub actuators: PerActuator,
+    pub joints: Joints,
 }
 
 impl Integrable for SimState {
@@ -69,23 +79,33 @@ impl Integrable for SimState {
         for (a, da) in actuators.iter_mut().zip(d.actuators.iter()) {
             *a += da * h;
         }
+        let mut joints = self.joints;
+        for (j, dj) in joints.iter_mut().zip(d.joints.iter()) {
+            *j += dj * h;
+        }
         SimState {
             body: self.body.advanced(&d.body, h),
             actuators,
+            joints,
         }
     }
 
     fn combine(d: [&SimDerivative; 4]) -> SimDerivative {
         let w = [1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0];
         let mut actuators = [0.0; MAX_ACTUATORS];
+        let mut joints = [0.0; MAX_JOINTS];
         for (k, dk) in d.iter().enumerate() {
             for (a, da) in actuators.iter_mut().zip(dk.actuators.iter()) {
                 *a += w[k] * da;
+            }
+            for (j, dj) in joints.iter_mut().zip(dk.joints.iter()) {
+                *j += w[k] * dj;
             }
         }
         SimDerivative {
             body: BodyDerivative::weighted([&d[0].body, &d[1].body, &d[2].body, &d[3].body], w),
             actuators,
+            joints,
         }
     }
 
@@ -95,6 +115,22 @@ impl Integrable for SimState {
 }
 
 impl Vehicle {
+    /// The marine body, if this is a marine craft.
+    pub fn marine(&self) -> Option<&MarineBody> {
+        match &self.dynamics {
+            Dynamics::Marine(b) => Some(b),
+            Dynamics::Wheeled(_) => None,
+        }
+    }
+
+    /// NED depth of what a downward rangefinder sees: the seafloor, or the ground.
+    pub fn floor_z(&self) -> f64 {
+        match &self.dynamics {
+            Dynamics::Marine(_) => self.environment.seafloor_depth,
+            Dynamics::Wheeled(_) => 0.0,
+        }
+    }
+
     pub fn actuator_index(&self, name: &str) -> Option<usize> {
         self.actuators.iter().position(|a| a.name == name)
     }
@@ -120,13 +156,14 @@ impl Vehicle {
         SimState {
             body: self.initial,
             actuators: [0.0; MAX_ACTUATORS],
+            joints: [0.0; MAX_JOINTS],
         }
     }
 
     /// Sum of the actuators' generalised forces at a state.
-    pub fn actuator_wrench(&self, s: &SimState, voltage: f64) -> Vector6<f64> {
+    pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, voltage: f64) -> Vector6<f64> {
         let r = quat_to_matrix(&s.body.attitude);
-        let (_, nu_r) = self.body.relative_velocity(&s.body, &r, &self.environment);
+        let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
         let ctx = FlowContext {
             velocity_r: nu_r.fixed_rows::<3>(0).into(),
             rates: s.body.rates_body,
@@ -140,7 +177,8 @@ impl Vehicle {
         tau
     }
 
-    /// The full derivative under actuator commands and an external body wrench.
+    /// The full derivative under actuator commands and an external body wrench (marine
+    /// craft only: a wheeled robot's motion is set by its wheels).
     pub fn derivative(
         &self,
         s: &SimState,
@@ -148,18 +186,60 @@ impl Vehicle {
         external: &Vector6<f64>,
         voltage: f64,
     ) -> (SimDerivative, MarineEval) {
-        let tau = external + self.actuator_wrench(s, voltage);
         let mut actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
             actuators[i] = a.state_rate(s.actuators[i], commands[i], voltage);
         }
-        let eval = self.body.evaluate(&s.body, &tau, &self.environment);
-        (
-            SimDerivative {
-                body: eval.derivative,
-                actuators,
-            },
-            eval,
-        )
+        match &self.dynamics {
+            Dynamics::Marine(body) => {
+                let tau = external + self.actuator_wrench(body, s, voltage);
+                let eval = body.evaluate(&s.body, &tau, &self.environment);
+                (
+                    SimDerivative {
+                        body: eval.derivative,
+                        actuators,
+                        joints: [0.0; MAX_JOINTS],
+                    },
+                    eval,
+                )
+            }
+            Dynamics::Wheeled(robot) => {
+                let derivative = wheeled_derivative(robot, s, commands, actuators);
+                (
+                    derivative,
+                    MarineEval {
+                        derivative: derivative.body,
+                        submerged_fraction: 0.0,
+                    },
+                )
+            }
+        }
+    }
+}
+
+/// Kinematics of a wheeled robot: the body moves with the twist of its wheels; ν̇ is the
+/// twist's rate of change along the joints' motion (exact for the linear models, to 1e-7
+/// relative for the car's curvature).
+fn wheeled_derivative(robot: &WheeledRobot, s: &SimState, commands: &PerActuator, actuators: PerActuator) -> SimDerivative {
+    let joints_dot = robot.joint_rates(commands, &s.joints);
+    let twist = robot.twist(&s.joints);
+    let h = 1e-6;
+    let mut ahead = s.joints;
+    for (j, d) in ahead.iter_mut().zip(joints_dot.iter()) {
+        *j += d * h;
+    }
+    let twist_dot = (robot.twist(&ahead) - twist) / h;
+    let r = quat_to_matrix(&s.body.attitude);
+    let v_body = Vector3::new(twist.x, twist.y, 0.0);
+    let w_body = Vector3::new(0.0, 0.0, twist.z);
+    SimDerivative {
+        body: BodyDerivative {
+            position_ned: r * v_body,
+            attitude: quat_derivative(&s.body.attitude, &w_body),
+            velocity_body: Vector3::new(twist_dot.x, twist_dot.y, 0.0),
+            rates_body: Vector3::new(0.0, 0.0, twist_dot.z),
+        },
+        actuators,
+        joints: joints_dot,
     }
 }

@@ -39,12 +39,12 @@ fn buoyant_body_rises_and_floats_at_the_right_draft() {
     assert!(sim.state.body.position_ned.z < 3.0, "it rises");
     sim.advance(115_000_000);
     let b = sim.state.body;
-    let height = match sim.vehicle.body.restoring {
+    let height = match sim.vehicle.marine().unwrap().restoring {
         Restoring::Submerged { height } => height,
         _ => unreachable!(),
     };
     let expected_cb_depth = height * (10.0 / 12.5 - 0.5);
-    let cb_depth = b.position_ned.z + (b.unit_attitude() * sim.vehicle.body.r_b).z;
+    let cb_depth = b.position_ned.z + (b.unit_attitude() * sim.vehicle.marine().unwrap().r_b).z;
     assert!(
         (cb_depth - expected_cb_depth).abs() < 1e-4,
         "CB at {cb_depth}, expected {expected_cb_depth}"
@@ -94,11 +94,11 @@ fn kinetic_energy_never_increases_without_forcing_or_restoring() {
     let text = submerged_body(NEUTRAL_VOLUME, extra)
         .replace("cb_m = [0.0, 0.0, -0.05]", "cb_m = [0.0, 0.0, 0.0]");
     let mut sim = sim_from_str(&text, 1000);
-    let mut ke = sim.vehicle.body.kinetic_energy(&sim.state.body);
+    let mut ke = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
     let ke0 = ke;
     for _ in 0..20_000 {
         sim.step();
-        let now = sim.vehicle.body.kinetic_energy(&sim.state.body);
+        let now = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
         assert!(
             now <= ke,
             "kinetic energy rose from {ke} to {now} at t = {} µs",
@@ -116,9 +116,9 @@ fn kinetic_energy_is_conserved_without_damping() {
     let text = submerged_body(NEUTRAL_VOLUME, extra)
         .replace("cb_m = [0.0, 0.0, -0.05]", "cb_m = [0.0, 0.0, 0.0]");
     let mut sim = sim_from_str(&text, 1000);
-    let ke0 = sim.vehicle.body.kinetic_energy(&sim.state.body);
+    let ke0 = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
     sim.advance(20_000_000);
-    let ke = sim.vehicle.body.kinetic_energy(&sim.state.body);
+    let ke = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
     assert!((ke - ke0).abs() / ke0 < 1e-8, "{ke0} → {ke}");
 }
 
@@ -128,7 +128,7 @@ fn heeled_body_rights_itself_with_the_predicted_period() {
     let extra = "[initial]\nposition_ned_m = [0, 0, 10]\neuler_deg = [5.0, 0.0, 0.0]\n[hydrodynamics]\nadded_mass = [5, 5, 5, 0.05, 0.05, 0.05]";
     let mut sim = sim_from_str(&submerged_body(NEUTRAL_VOLUME, extra), 1000);
     let v = &sim.vehicle;
-    let stiffness = v.body.buoyancy(&v.environment) * 0.05;
+    let stiffness = v.marine().unwrap().buoyancy(&v.environment) * 0.05;
     let predicted = 2.0 * std::f64::consts::PI * ((0.2 + 0.05) / stiffness).sqrt();
     // Time successive upward zero crossings of the roll angle.
     let mut crossings = Vec::new();

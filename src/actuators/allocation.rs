@@ -40,6 +40,7 @@ pub fn allocation_matrix(actuators: &[Actuator]) -> Vec<AllocationColumn> {
                     column: wrench_at(&-towards_flow, &f.position),
                 });
             }
+            ActuatorKind::Input => {}
         }
     }
     cols

@@ -40,6 +40,9 @@ pub enum ActuatorKind {
     TableThruster(TableThruster),
     Propeller(Propeller),
     Fin(Fin),
+    /// A command input that a wheeled robot's controller reads (wheel speed, steering,
+    /// twist): no force of its own, its state is its command.
+    Input,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -69,6 +72,7 @@ impl Actuator {
             ActuatorKind::TableThruster(t) => t.table.thrust(t.table_pwm.to_pwm(command), voltage),
             ActuatorKind::Propeller(p) => p.target(command),
             ActuatorKind::Fin(f) => command * f.max_deflection,
+            ActuatorKind::Input => command,
         }
     }
 
@@ -80,6 +84,7 @@ impl Actuator {
                 f.time_constant
                     .max(if f.rate_limit.is_finite() { 1e-9 } else { 0.0 })
             }
+            ActuatorKind::Input => 0.0,
         }
     }
 
@@ -140,6 +145,7 @@ impl Actuator {
                 f.forces(state, &ctx.velocity_r, &ctx.rates, ctx.water_density)
                     .wrench
             }
+            ActuatorKind::Input => Vector6::zeros(),
         }
     }
 
@@ -149,6 +155,7 @@ impl Actuator {
             ActuatorKind::TableThruster(_) => "table thruster",
             ActuatorKind::Propeller(_) => "propeller",
             ActuatorKind::Fin(_) => "fin",
+            ActuatorKind::Input => "command input",
         }
     }
 
@@ -158,6 +165,7 @@ impl Actuator {
             ActuatorKind::TableThruster(_) => "N",
             ActuatorKind::Propeller(_) => "shaft",
             ActuatorKind::Fin(_) => "rad",
+            ActuatorKind::Input => "",
         }
     }
 }

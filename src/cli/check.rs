@@ -4,7 +4,9 @@ use super::CliError;
 use crate::actuators::allocation::allocation_matrix;
 use crate::config::load_vehicle;
 use crate::config::schema::VehicleKind;
-use crate::physics::Restoring;
+use crate::physics::wheeled::{WheeledKind, WheeledRobot};
+use crate::physics::{MarineBody, Restoring};
+use crate::vehicle::Dynamics;
 use crate::vehicle::Vehicle;
 use nalgebra::Matrix6;
 use std::f64::consts::PI;
@@ -29,8 +31,7 @@ fn matrix6(out: &mut String, m: &Matrix6<f64>) {
 
 /// Heave, roll and pitch stiffness (N/m, N·m/rad) about the equilibrium at the surface (or,
 /// for a submerged body, at depth: no heave stiffness there).
-pub fn restoring_stiffness(v: &Vehicle) -> (Option<f64>, f64, f64) {
-    let b = &v.body;
+pub fn restoring_stiffness(v: &Vehicle, b: &MarineBody) -> (Option<f64>, f64, f64) {
     let env = &v.environment;
     match &b.restoring {
         Restoring::Surface { g_matrix, .. } => {
@@ -52,16 +53,54 @@ pub fn natural_period(mass: f64, stiffness: f64) -> Option<f64> {
 
 pub fn report(v: &Vehicle) -> String {
     let mut o = String::new();
-    let b = &v.body;
-    let env = &v.environment;
     let kind = match v.kind {
         VehicleKind::Surface => "surface craft",
         VehicleKind::Submerged => "submerged body",
+        VehicleKind::Ground => "ground robot",
     };
     let _ = writeln!(o, "{}: {} — valid", v.name, kind);
     if !v.description.is_empty() {
         let _ = writeln!(o, "  {}", v.description);
     }
+    match &v.dynamics {
+        Dynamics::Marine(b) => marine_report(&mut o, v, b),
+        Dynamics::Wheeled(w) => wheeled_report(&mut o, w),
+    }
+    links_report(&mut o, v);
+    o
+}
+
+fn wheeled_report(o: &mut String, w: &WheeledRobot) {
+    let _ = writeln!(o, "\nwheeled kinematics: {:?}", w.kind);
+    let _ = writeln!(o, "  wheel radius       {:.3} m", w.wheel_radius);
+    let _ = writeln!(o, "  track              {:.3} m", w.track);
+    let _ = writeln!(o, "  wheelbase          {:.3} m", w.wheelbase);
+    let _ = writeln!(o, "  wheel speed        ±{:.2} rad/s (±{:.2} m/s), τ {:.3} s", w.wheel.max, w.wheel.max * w.wheel_radius, w.wheel.time_constant);
+    if matches!(w.kind, WheeledKind::Ackermann | WheeledKind::PseudoOmni) {
+        let _ = writeln!(
+            o,
+            "  steering           ±{:.1}°, {} , τ {:.3} s",
+            w.steering.max.to_degrees(),
+            if w.steering.max_rate.is_finite() { format!("{:.0} °/s", w.steering.max_rate.to_degrees()) } else { "no rate limit".into() },
+            w.steering.time_constant
+        );
+    }
+    if w.kind == WheeledKind::Ackermann {
+        let k = w.ackermann_curvature(w.steering.max);
+        let (l, r) = w.ackermann_wheel_angles(k);
+        let _ = writeln!(
+            o,
+            "  tightest turn      radius {:.3} m at the rear axle (front wheels {:.1}° / {:.1}°)",
+            1.0 / k,
+            l.to_degrees(),
+            r.to_degrees()
+        );
+    }
+    let _ = writeln!(o, "  body origin        {:.3} m above the ground", w.height);
+}
+
+fn marine_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
+    let env = &v.environment;
     let (w, bu) = (b.weight(env), b.buoyancy(env));
     let _ = writeln!(
         o,
@@ -102,13 +141,13 @@ pub fn report(v: &Vehicle) -> String {
     );
 
     let _ = writeln!(o, "\nrigid-body mass matrix M_RB (about CO)");
-    matrix6(&mut o, &b.m_rb);
+    matrix6(o, &b.m_rb);
     let _ = writeln!(o, "added mass M_A");
-    matrix6(&mut o, &b.m_a);
+    matrix6(o, &b.m_a);
     let _ = writeln!(o, "total mass matrix M = M_RB + M_A");
-    matrix6(&mut o, &b.m_total);
+    matrix6(o, &b.m_total);
 
-    let (k_heave, k_roll, k_pitch) = restoring_stiffness(v);
+    let (k_heave, k_roll, k_pitch) = restoring_stiffness(v, b);
     let _ = writeln!(o, "\nnatural periods (undamped, about the equilibrium)");
     let fmt = |mass: f64, k: Option<f64>, what: &str| match k.and_then(|k| natural_period(mass, k))
     {
@@ -176,6 +215,9 @@ pub fn report(v: &Vehicle) -> String {
         }
     }
 
+}
+
+fn links_report(o: &mut String, v: &Vehicle) {
     let maps = [
         ("ArduPilot servo channels", &v.ardupilot_channels),
         (
@@ -222,5 +264,4 @@ pub fn report(v: &Vehicle) -> String {
             );
         }
     }
-    o
 }

@@ -14,6 +14,8 @@ pub struct VehicleFile {
     pub environment: EnvironmentSection,
     /// Rigid body and buoyancy (marine craft).
     pub body: Option<BodySection>,
+    /// Wheels and steering (ground robots, kind = "ground").
+    pub wheeled: Option<WheeledSection>,
     #[serde(default)]
     pub hydrodynamics: HydrodynamicsSection,
     /// Waterplane restoring, for surface craft.
@@ -37,8 +39,9 @@ pub struct VehicleFile {
 #[serde(deny_unknown_fields)]
 pub struct VehicleSection {
     pub name: String,
-    /// `surface` (hydrostatic restoring from the waterplane) or `submerged` (weight at the CG,
-    /// buoyancy at the CB, lost as the hull breaches the surface).
+    /// `surface` (hydrostatic restoring from the waterplane), `submerged` (weight at the CG,
+    /// buoyancy at the CB, lost as the hull breaches the surface) or `ground` (a wheeled
+    /// robot, simulated kinematically).
     pub kind: VehicleKind,
     #[serde(default)]
     pub description: String,
@@ -49,6 +52,7 @@ pub struct VehicleSection {
 pub enum VehicleKind {
     Surface,
     Submerged,
+    Ground,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -637,4 +641,58 @@ impl Default for BarometerSection {
 
 fn d_baro_noise() -> f64 {
     20.0
+}
+
+/// A wheeled robot (II – Models, c) Actuation model in the seeds).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheeledSection {
+    /// `unicycle` (differential drive), `ackermann` (car), `omni3`, `mecanum`, `pseudo_omni`.
+    pub model: WheeledModelName,
+    pub wheel_radius_m: f64,
+    /// Left–right distance between wheels (m): unicycle, car, Mecanum, pseudo-omni.
+    pub track_m: Option<f64>,
+    /// Front–rear distance between axles (m): car, Mecanum, pseudo-omni.
+    pub wheelbase_m: Option<f64>,
+    /// Omni3: distance from the centre to each wheel (m).
+    pub center_distance_m: Option<f64>,
+    /// Wheel speed at command 1 (rad/s).
+    pub max_wheel_speed_rad_s: f64,
+    /// First-order lag of each wheel's speed (s).
+    #[serde(default = "default_wheel_tau")]
+    pub wheel_time_constant_s: f64,
+    /// Wheel acceleration limit (rad/s²); none if absent.
+    pub max_wheel_accel_rad_s2: Option<f64>,
+    /// Steering joints (car: the mean front angle; pseudo-omni: each wheel): angle limit (deg).
+    pub max_steering_deg: Option<f64>,
+    /// Steering rate limit (deg/s); none if absent.
+    pub max_steering_rate_deg_s: Option<f64>,
+    #[serde(default = "default_steer_tau")]
+    pub steering_time_constant_s: f64,
+    /// Pseudo-omni: twist at full command.
+    pub max_speed_m_s: Option<f64>,
+    pub max_yaw_rate_deg_s: Option<f64>,
+    /// Height of the body origin (the IMU) above the ground (m).
+    #[serde(default = "default_ground_height")]
+    pub height_m: f64,
+}
+
+fn default_wheel_tau() -> f64 {
+    0.1
+}
+fn default_steer_tau() -> f64 {
+    0.05
+}
+fn default_ground_height() -> f64 {
+    0.1
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WheeledModelName {
+    Unicycle,
+    Ackermann,
+    Omni3,
+    Mecanum,
+    PseudoOmni,
 }

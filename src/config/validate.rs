@@ -12,7 +12,8 @@ use crate::physics::fossen::hmtrx;
 use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag, StripRule};
 use crate::physics::marine::SeafloorContact;
 use crate::physics::{BodyState, Environment, MarineBody, Restoring};
-use crate::vehicle::{ChannelMap, ControlMap, Vehicle};
+use crate::physics::wheeled::{JointDynamics, WheeledKind, WheeledRobot};
+use crate::vehicle::{ChannelMap, ControlMap, Dynamics, Vehicle};
 use nalgebra::{Matrix3, Matrix6, Unit, Vector3, Vector6};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -125,8 +126,37 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         alt_m: c.finite("environment.home.alt_m", h.alt_m)?,
     };
 
-    let body = build_body(&c, file, &environment)?;
-    let actuators = build_actuators(&c, &file.actuators)?;
+    let (dynamics, actuators) = match file.vehicle.kind {
+        VehicleKind::Ground => {
+            if file.body.is_some() || file.hydrostatics.is_some() {
+                return Err(c.invalid("body", "a ground vehicle has [wheeled], not [body] or [hydrostatics]"));
+            }
+            if !file.actuators.is_empty() {
+                return Err(c.invalid(
+                    "actuators",
+                    "a ground vehicle's command inputs come from its [wheeled] model; map them in [ardupilot] / [px4] by name",
+                ));
+            }
+            let robot = build_wheeled(&c, file)?;
+            let inputs = robot
+                .kind
+                .inputs()
+                .iter()
+                .map(|n| Actuator {
+                    name: n.to_string(),
+                    pwm: PwmMap::default(),
+                    kind: ActuatorKind::Input,
+                })
+                .collect();
+            (Dynamics::Wheeled(robot), inputs)
+        }
+        _ => {
+            if file.wheeled.is_some() {
+                return Err(c.invalid("wheeled", "[wheeled] is for kind = \"ground\""));
+            }
+            (Dynamics::Marine(build_body(&c, file, &environment)?), build_actuators(&c, &file.actuators)?)
+        }
+    };
     let index: HashMap<&str, usize> = actuators
         .iter()
         .enumerate()
@@ -151,6 +181,9 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         })
         .unwrap_or(16.0);
 
+    if let (Dynamics::Wheeled(_), Some(_)) = (&dynamics, &file.battery) {
+        return Err(c.invalid("battery", "a ground robot's wheels are speed-controlled: no battery model"));
+    }
     let ardupilot_channels = match &file.ardupilot {
         Some(m) => build_channels(&c, "ardupilot", m, &index, &actuators)?,
         None => Vec::new(),
@@ -192,8 +225,16 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
 
     let init = &file.initial;
     let e = init.euler_deg;
+    let mut position = c.vec3("initial.position_ned_m", init.position_ned_m)?;
+    if let Dynamics::Wheeled(robot) = &dynamics {
+        // On flat ground, level, with the body origin at its height above the ground.
+        if e[0] != 0.0 || e[1] != 0.0 {
+            return Err(c.invalid("initial.euler_deg", "a ground robot starts level: roll and pitch must be 0"));
+        }
+        position.z = -robot.height;
+    }
     let initial = BodyState {
-        position_ned: c.vec3("initial.position_ned_m", init.position_ned_m)?,
+        position_ned: position,
         attitude: *unit_quat_of(Euler {
             roll: c.finite("initial.euler_deg", e[0])?.to_radians(),
             pitch: c.finite("initial.euler_deg", e[1])?.to_radians(),
@@ -208,7 +249,7 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         name: file.vehicle.name.clone(),
         description: file.vehicle.description.clone(),
         kind: file.vehicle.kind,
-        body,
+        dynamics,
         actuators,
         battery,
         fixed_voltage,
@@ -289,7 +330,7 @@ fn build_body(
     };
 
     let restoring = match file.vehicle.kind {
-        VehicleKind::Submerged => {
+        VehicleKind::Submerged | VehicleKind::Ground => {
             if file.hydrostatics.is_some() {
                 return Err(c.invalid(
                     "hydrostatics",
@@ -708,4 +749,79 @@ fn build_channels(
         });
     }
     Ok(out)
+}
+
+fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, ConfigError> {
+    let w = file
+        .wheeled
+        .as_ref()
+        .ok_or_else(|| c.invalid("wheeled", "a ground vehicle needs a [wheeled] table (model, wheel radius, track…)"))?;
+    let kind = match w.model {
+        WheeledModelName::Unicycle => WheeledKind::Unicycle,
+        WheeledModelName::Ackermann => WheeledKind::Ackermann,
+        WheeledModelName::Omni3 => WheeledKind::Omni3,
+        WheeledModelName::Mecanum => WheeledKind::Mecanum,
+        WheeledModelName::PseudoOmni => WheeledKind::PseudoOmni,
+    };
+    let need = |key: &str, v: Option<f64>| {
+        v.ok_or_else(|| c.invalid(&format!("wheeled.{key}"), format!("required by the {:?} model", w.model)))
+    };
+    let radius = c.positive("wheeled.wheel_radius_m", w.wheel_radius_m)?;
+    let track = match kind {
+        WheeledKind::Omni3 => w.track_m.unwrap_or(0.0),
+        _ => c.positive("wheeled.track_m", need("track_m", w.track_m)?)?,
+    };
+    let wheelbase = match kind {
+        WheeledKind::Ackermann | WheeledKind::Mecanum | WheeledKind::PseudoOmni => {
+            c.positive("wheeled.wheelbase_m", need("wheelbase_m", w.wheelbase_m)?)?
+        }
+        _ => w.wheelbase_m.unwrap_or(0.0),
+    };
+    let center_distance = match kind {
+        WheeledKind::Omni3 => c.positive("wheeled.center_distance_m", need("center_distance_m", w.center_distance_m)?)?,
+        _ => w.center_distance_m.unwrap_or(0.0),
+    };
+    let steered = matches!(kind, WheeledKind::Ackermann | WheeledKind::PseudoOmni);
+    let max_steer = if steered {
+        c.positive("wheeled.max_steering_deg", need("max_steering_deg", w.max_steering_deg)?)?.to_radians()
+    } else {
+        0.0
+    };
+    if kind == WheeledKind::Ackermann {
+        // The inner wheel reaches 90° when the ICR meets it: keep the ICR outside the track.
+        let robot_k = (max_steer.tan() / wheelbase).abs();
+        if max_steer >= 80f64.to_radians() || robot_k * track / 2.0 >= 0.9 {
+            return Err(c.invalid(
+                "wheeled.max_steering_deg",
+                "too large for this track and wheelbase: the instantaneous centre of rotation would reach the inner wheel",
+            ));
+        }
+    }
+    let wheel = JointDynamics {
+        time_constant: c.positive("wheeled.wheel_time_constant_s", w.wheel_time_constant_s)?,
+        max: c.positive("wheeled.max_wheel_speed_rad_s", w.max_wheel_speed_rad_s)?,
+        max_rate: match w.max_wheel_accel_rad_s2 {
+            Some(a) => c.positive("wheeled.max_wheel_accel_rad_s2", a)?,
+            None => f64::INFINITY,
+        },
+    };
+    let steering = JointDynamics {
+        time_constant: c.positive("wheeled.steering_time_constant_s", w.steering_time_constant_s)?,
+        max: if steered { max_steer } else { 1.0 },
+        max_rate: match w.max_steering_rate_deg_s {
+            Some(r) => c.positive("wheeled.max_steering_rate_deg_s", r)?.to_radians(),
+            None => f64::INFINITY,
+        },
+    };
+    let (max_speed, max_yaw_rate) = if kind == WheeledKind::PseudoOmni {
+        (
+            c.positive("wheeled.max_speed_m_s", need("max_speed_m_s", w.max_speed_m_s)?)?,
+            c.positive("wheeled.max_yaw_rate_deg_s", need("max_yaw_rate_deg_s", w.max_yaw_rate_deg_s)?)?.to_radians(),
+        )
+    } else {
+        (w.max_wheel_speed_rad_s * radius, 0.0)
+    };
+    let height = c.non_negative("wheeled.height_m", w.height_m)?;
+    WheeledRobot::new(kind, radius, track, wheelbase, center_distance, wheel, steering, max_speed, max_yaw_rate, height)
+        .ok_or_else(|| c.invalid("wheeled", "the wheel geometry gives a singular kinematic matrix"))
 }

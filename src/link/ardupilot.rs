@@ -263,7 +263,7 @@ impl ArduPilotLink {
             sim.advance(target - sim.time_us);
         }
         let k = sim.kinematics();
-        let range = downward_range(&k, sim.vehicle.environment.seafloor_depth, self.max_range_m);
+        let range = downward_range(&k, sim.vehicle.floor_z(), self.max_range_m);
         format_state(&mut self.reply, &k, range);
         Some((&self.reply, kind))
     }

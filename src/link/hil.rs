@@ -131,6 +131,7 @@ impl HilSession {
             mav_type: match kind {
                 VehicleKind::Submerged => MavType::MAV_TYPE_SUBMARINE,
                 VehicleKind::Surface => MavType::MAV_TYPE_SURFACE_BOAT,
+                VehicleKind::Ground => MavType::MAV_TYPE_GROUND_ROVER,
             },
             armed: false,
             lockstep_requested: false,
@@ -314,7 +315,7 @@ impl HilSession {
             self.encoder.encode(&msg, &mut self.out);
         }
         if self.distance.due(t) {
-            let range = downward_range(&k, sim.vehicle.environment.seafloor_depth, 50.0);
+            let range = downward_range(&k, sim.vehicle.floor_z(), 50.0);
             let msg = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
                 time_boot_ms: (t / 1000) as u32,
                 min_distance: 20,

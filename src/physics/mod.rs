@@ -7,6 +7,7 @@ pub mod hydrodynamics;
 pub mod integrator;
 pub mod marine;
 pub mod state;
+pub mod wheeled;
 
 pub use environment::Environment;
 pub use marine::{MarineBody, Restoring};
