@@ -112,6 +112,13 @@ impl Simulation {
         self.state = rk4_step(&self.state, h, |s| {
             vehicle.derivative(s, commands, external, voltage).0
         });
+        if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
+            // The body's velocity is the wheels' twist, exactly: no drift between the two.
+            robot.clamp_joints(&mut self.state.joints);
+            let twist = robot.twist(&self.state.joints);
+            self.state.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
+            self.state.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
+        }
         self.steps += 1;
     }
 

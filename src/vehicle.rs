@@ -30,6 +30,8 @@ pub struct ControlMap {
 }
 
 /// How the vehicle moves: Fossen's dynamics in the water, or wheel kinematics on the ground.
+// One per vehicle and read every evaluation: kept inline rather than boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Dynamics {
     Marine(MarineBody),
@@ -220,7 +222,12 @@ impl Vehicle {
 /// Kinematics of a wheeled robot: the body moves with the twist of its wheels; ν̇ is the
 /// twist's rate of change along the joints' motion (exact for the linear models, to 1e-7
 /// relative for the car's curvature).
-fn wheeled_derivative(robot: &WheeledRobot, s: &SimState, commands: &PerActuator, actuators: PerActuator) -> SimDerivative {
+fn wheeled_derivative(
+    robot: &WheeledRobot,
+    s: &SimState,
+    commands: &PerActuator,
+    actuators: PerActuator,
+) -> SimDerivative {
     let joints_dot = robot.joint_rates(commands, &s.joints);
     let twist = robot.twist(&s.joints);
     let h = 1e-6;

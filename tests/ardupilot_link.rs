@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use marine_sitl::link::ardupilot::{encode_servo_packet, ArduPilotServer, LinkStats};
 use marine_sitl::Simulation;
-use std::net::{SocketAddr, UdpSocket};
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -48,61 +48,6 @@ impl Server {
 impl Drop for Server {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-    }
-}
-
-/// ArduPilot's side: an ephemeral UDP socket.
-struct FakeArduPilot {
-    sock: UdpSocket,
-    to: SocketAddr,
-}
-
-impl FakeArduPilot {
-    fn new(to: SocketAddr) -> Self {
-        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-        sock.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-        Self { sock, to }
-    }
-
-    fn send_raw(&self, bytes: &[u8]) {
-        self.sock.send_to(bytes, self.to).unwrap();
-    }
-
-    fn exchange(&self, rate: u16, frame: u32, pwm: &[u16]) -> String {
-        self.send_raw(&encode_servo_packet(rate, frame, pwm));
-        self.recv().expect("a reply")
-    }
-
-    fn recv(&self) -> Option<String> {
-        let mut buf = [0u8; 2048];
-        match self.sock.recv_from(&mut buf) {
-            Ok((n, from)) => {
-                assert_eq!(from, self.to, "the reply comes from the simulator's port");
-                Some(String::from_utf8(buf[..n].to_vec()).unwrap())
-            }
-            Err(_) => None,
-        }
-    }
-}
-
-/// The numbers ArduPilot's parser reads: `strstr` for the key, then skip `key":` and scan.
-fn ap_field(reply: &str, key: &str) -> Vec<f64> {
-    let needle = format!("\"{key}\"");
-    let at = reply
-        .find(&needle)
-        .unwrap_or_else(|| panic!("no key {key} in {reply}"));
-    let rest = &reply[at + needle.len()..];
-    assert!(rest.starts_with(':'), "{key}: a colon right after the key");
-    let rest = &rest[1..];
-    if let Some(body) = rest.strip_prefix('[') {
-        let end = body.find(']').unwrap();
-        body[..end]
-            .split(',')
-            .map(|x| x.trim().parse().unwrap())
-            .collect()
-    } else {
-        let end = rest.find([',', '}']).unwrap();
-        vec![rest[..end].parse().unwrap()]
     }
 }
 

@@ -205,7 +205,8 @@ fn positively_buoyant_bluerov2_floats_up_to_the_surface() {
     let z = s.state.body.position_ned.z;
     // W/B = 0.983: all but 1.7 % of the 0.254 m frame under water, its top just out.
     let v = &s.vehicle;
-    let frac = v.marine().unwrap().weight(&v.environment) / v.marine().unwrap().buoyancy(&v.environment);
+    let frac =
+        v.marine().unwrap().weight(&v.environment) / v.marine().unwrap().buoyancy(&v.environment);
     assert!(
         (z - 0.254 * (frac - 0.5)).abs() < 1e-3,
         "floats awash: CO at {z} m"

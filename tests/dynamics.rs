@@ -94,11 +94,19 @@ fn kinetic_energy_never_increases_without_forcing_or_restoring() {
     let text = submerged_body(NEUTRAL_VOLUME, extra)
         .replace("cb_m = [0.0, 0.0, -0.05]", "cb_m = [0.0, 0.0, 0.0]");
     let mut sim = sim_from_str(&text, 1000);
-    let mut ke = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
+    let mut ke = sim
+        .vehicle
+        .marine()
+        .unwrap()
+        .kinetic_energy(&sim.state.body);
     let ke0 = ke;
     for _ in 0..20_000 {
         sim.step();
-        let now = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
+        let now = sim
+            .vehicle
+            .marine()
+            .unwrap()
+            .kinetic_energy(&sim.state.body);
         assert!(
             now <= ke,
             "kinetic energy rose from {ke} to {now} at t = {} µs",
@@ -116,9 +124,17 @@ fn kinetic_energy_is_conserved_without_damping() {
     let text = submerged_body(NEUTRAL_VOLUME, extra)
         .replace("cb_m = [0.0, 0.0, -0.05]", "cb_m = [0.0, 0.0, 0.0]");
     let mut sim = sim_from_str(&text, 1000);
-    let ke0 = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
+    let ke0 = sim
+        .vehicle
+        .marine()
+        .unwrap()
+        .kinetic_energy(&sim.state.body);
     sim.advance(20_000_000);
-    let ke = sim.vehicle.marine().unwrap().kinetic_energy(&sim.state.body);
+    let ke = sim
+        .vehicle
+        .marine()
+        .unwrap()
+        .kinetic_energy(&sim.state.body);
     assert!((ke - ke0).abs() / ke0 < 1e-8, "{ke0} → {ke}");
 }
 

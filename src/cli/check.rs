@@ -75,13 +75,23 @@ fn wheeled_report(o: &mut String, w: &WheeledRobot) {
     let _ = writeln!(o, "  wheel radius       {:.3} m", w.wheel_radius);
     let _ = writeln!(o, "  track              {:.3} m", w.track);
     let _ = writeln!(o, "  wheelbase          {:.3} m", w.wheelbase);
-    let _ = writeln!(o, "  wheel speed        ±{:.2} rad/s (±{:.2} m/s), τ {:.3} s", w.wheel.max, w.wheel.max * w.wheel_radius, w.wheel.time_constant);
+    let _ = writeln!(
+        o,
+        "  wheel speed        ±{:.2} rad/s (±{:.2} m/s), τ {:.3} s",
+        w.wheel.max,
+        w.wheel.max * w.wheel_radius,
+        w.wheel.time_constant
+    );
     if matches!(w.kind, WheeledKind::Ackermann | WheeledKind::PseudoOmni) {
         let _ = writeln!(
             o,
             "  steering           ±{:.1}°, {} , τ {:.3} s",
             w.steering.max.to_degrees(),
-            if w.steering.max_rate.is_finite() { format!("{:.0} °/s", w.steering.max_rate.to_degrees()) } else { "no rate limit".into() },
+            if w.steering.max_rate.is_finite() {
+                format!("{:.0} °/s", w.steering.max_rate.to_degrees())
+            } else {
+                "no rate limit".into()
+            },
             w.steering.time_constant
         );
     }
@@ -214,7 +224,6 @@ fn marine_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
             let _ = writeln!(o, "    F{} = {}", k + 1, c.label);
         }
     }
-
 }
 
 fn links_report(o: &mut String, v: &Vehicle) {

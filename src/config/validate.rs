@@ -11,8 +11,8 @@ use crate::math::{unit_quat_of, Euler, GeoPoint};
 use crate::physics::fossen::hmtrx;
 use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag, StripRule};
 use crate::physics::marine::SeafloorContact;
-use crate::physics::{BodyState, Environment, MarineBody, Restoring};
 use crate::physics::wheeled::{JointDynamics, WheeledKind, WheeledRobot};
+use crate::physics::{BodyState, Environment, MarineBody, Restoring};
 use crate::vehicle::{ChannelMap, ControlMap, Dynamics, Vehicle};
 use nalgebra::{Matrix3, Matrix6, Unit, Vector3, Vector6};
 use std::collections::HashMap;
@@ -129,7 +129,10 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     let (dynamics, actuators) = match file.vehicle.kind {
         VehicleKind::Ground => {
             if file.body.is_some() || file.hydrostatics.is_some() {
-                return Err(c.invalid("body", "a ground vehicle has [wheeled], not [body] or [hydrostatics]"));
+                return Err(c.invalid(
+                    "body",
+                    "a ground vehicle has [wheeled], not [body] or [hydrostatics]",
+                ));
             }
             if !file.actuators.is_empty() {
                 return Err(c.invalid(
@@ -154,7 +157,10 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
             if file.wheeled.is_some() {
                 return Err(c.invalid("wheeled", "[wheeled] is for kind = \"ground\""));
             }
-            (Dynamics::Marine(build_body(&c, file, &environment)?), build_actuators(&c, &file.actuators)?)
+            (
+                Dynamics::Marine(build_body(&c, file, &environment)?),
+                build_actuators(&c, &file.actuators)?,
+            )
         }
     };
     let index: HashMap<&str, usize> = actuators
@@ -182,7 +188,10 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         .unwrap_or(16.0);
 
     if let (Dynamics::Wheeled(_), Some(_)) = (&dynamics, &file.battery) {
-        return Err(c.invalid("battery", "a ground robot's wheels are speed-controlled: no battery model"));
+        return Err(c.invalid(
+            "battery",
+            "a ground robot's wheels are speed-controlled: no battery model",
+        ));
     }
     let ardupilot_channels = match &file.ardupilot {
         Some(m) => build_channels(&c, "ardupilot", m, &index, &actuators)?,
@@ -229,7 +238,10 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     if let Dynamics::Wheeled(robot) = &dynamics {
         // On flat ground, level, with the body origin at its height above the ground.
         if e[0] != 0.0 || e[1] != 0.0 {
-            return Err(c.invalid("initial.euler_deg", "a ground robot starts level: roll and pitch must be 0"));
+            return Err(c.invalid(
+                "initial.euler_deg",
+                "a ground robot starts level: roll and pitch must be 0",
+            ));
         }
         position.z = -robot.height;
     }
@@ -752,10 +764,12 @@ fn build_channels(
 }
 
 fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, ConfigError> {
-    let w = file
-        .wheeled
-        .as_ref()
-        .ok_or_else(|| c.invalid("wheeled", "a ground vehicle needs a [wheeled] table (model, wheel radius, track…)"))?;
+    let w = file.wheeled.as_ref().ok_or_else(|| {
+        c.invalid(
+            "wheeled",
+            "a ground vehicle needs a [wheeled] table (model, wheel radius, track…)",
+        )
+    })?;
     let kind = match w.model {
         WheeledModelName::Unicycle => WheeledKind::Unicycle,
         WheeledModelName::Ackermann => WheeledKind::Ackermann,
@@ -764,7 +778,12 @@ fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, Config
         WheeledModelName::PseudoOmni => WheeledKind::PseudoOmni,
     };
     let need = |key: &str, v: Option<f64>| {
-        v.ok_or_else(|| c.invalid(&format!("wheeled.{key}"), format!("required by the {:?} model", w.model)))
+        v.ok_or_else(|| {
+            c.invalid(
+                &format!("wheeled.{key}"),
+                format!("required by the {:?} model", w.model),
+            )
+        })
     };
     let radius = c.positive("wheeled.wheel_radius_m", w.wheel_radius_m)?;
     let track = match kind {
@@ -778,12 +797,19 @@ fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, Config
         _ => w.wheelbase_m.unwrap_or(0.0),
     };
     let center_distance = match kind {
-        WheeledKind::Omni3 => c.positive("wheeled.center_distance_m", need("center_distance_m", w.center_distance_m)?)?,
+        WheeledKind::Omni3 => c.positive(
+            "wheeled.center_distance_m",
+            need("center_distance_m", w.center_distance_m)?,
+        )?,
         _ => w.center_distance_m.unwrap_or(0.0),
     };
     let steered = matches!(kind, WheeledKind::Ackermann | WheeledKind::PseudoOmni);
     let max_steer = if steered {
-        c.positive("wheeled.max_steering_deg", need("max_steering_deg", w.max_steering_deg)?)?.to_radians()
+        c.positive(
+            "wheeled.max_steering_deg",
+            need("max_steering_deg", w.max_steering_deg)?,
+        )?
+        .to_radians()
     } else {
         0.0
     };
@@ -806,22 +832,50 @@ fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, Config
         },
     };
     let steering = JointDynamics {
-        time_constant: c.positive("wheeled.steering_time_constant_s", w.steering_time_constant_s)?,
+        time_constant: c.positive(
+            "wheeled.steering_time_constant_s",
+            w.steering_time_constant_s,
+        )?,
         max: if steered { max_steer } else { 1.0 },
         max_rate: match w.max_steering_rate_deg_s {
-            Some(r) => c.positive("wheeled.max_steering_rate_deg_s", r)?.to_radians(),
+            Some(r) => c
+                .positive("wheeled.max_steering_rate_deg_s", r)?
+                .to_radians(),
             None => f64::INFINITY,
         },
     };
     let (max_speed, max_yaw_rate) = if kind == WheeledKind::PseudoOmni {
         (
-            c.positive("wheeled.max_speed_m_s", need("max_speed_m_s", w.max_speed_m_s)?)?,
-            c.positive("wheeled.max_yaw_rate_deg_s", need("max_yaw_rate_deg_s", w.max_yaw_rate_deg_s)?)?.to_radians(),
+            c.positive(
+                "wheeled.max_speed_m_s",
+                need("max_speed_m_s", w.max_speed_m_s)?,
+            )?,
+            c.positive(
+                "wheeled.max_yaw_rate_deg_s",
+                need("max_yaw_rate_deg_s", w.max_yaw_rate_deg_s)?,
+            )?
+            .to_radians(),
         )
     } else {
         (w.max_wheel_speed_rad_s * radius, 0.0)
     };
     let height = c.non_negative("wheeled.height_m", w.height_m)?;
-    WheeledRobot::new(kind, radius, track, wheelbase, center_distance, wheel, steering, max_speed, max_yaw_rate, height)
-        .ok_or_else(|| c.invalid("wheeled", "the wheel geometry gives a singular kinematic matrix"))
+    WheeledRobot::new(
+        kind,
+        radius,
+        track,
+        wheelbase,
+        center_distance,
+        wheel,
+        steering,
+        max_speed,
+        max_yaw_rate,
+        height,
+    )
+    .ok_or_else(|| {
+        c.invalid(
+            "wheeled",
+            "the wheel geometry gives a singular kinematic matrix",
+        )
+    })
 }

@@ -99,7 +99,11 @@ pub struct WheeledRobot {
 }
 
 /// The seeds' omni3 wheel angles.
-pub const OMNI3_ALPHA: [f64; 3] = [std::f64::consts::FRAC_PI_3, -std::f64::consts::FRAC_PI_3, std::f64::consts::PI];
+pub const OMNI3_ALPHA: [f64; 3] = [
+    std::f64::consts::FRAC_PI_3,
+    -std::f64::consts::FRAC_PI_3,
+    std::f64::consts::PI,
+];
 
 impl WheeledRobot {
     #[allow(clippy::too_many_arguments)]
@@ -129,11 +133,17 @@ impl WheeledRobot {
             omni_inv[(i, 2)] = center_distance;
         }
         // w = −(1/R)·A⁻¹·ν  ⇒  ν = −R·(A⁻¹)⁻¹·w.
-        let omni3_forward = omni_inv.try_inverse().unwrap_or_else(Matrix3::zeros) * -wheel_radius;
+        let omni3_forward = match kind {
+            WheeledKind::Omni3 => omni_inv.try_inverse()? * -wheel_radius,
+            _ => Matrix3::zeros(),
+        };
         let mecanum_inverse = Self::mecanum_matrix(a + b);
-        let mecanum_forward = (mecanum_inverse.transpose() * mecanum_inverse)
-            .try_inverse()
-            .map(|m| m * mecanum_inverse.transpose() * wheel_radius)?;
+        let mecanum_forward = match kind {
+            WheeledKind::Mecanum => (mecanum_inverse.transpose() * mecanum_inverse)
+                .try_inverse()
+                .map(|m| m * mecanum_inverse.transpose() * wheel_radius)?,
+            _ => SMatrix::zeros(),
+        };
         let mut a8 = SMatrix::<f64, 8, 3>::zeros();
         for (i, p) in wheel_positions.iter().enumerate() {
             a8[(2 * i, 0)] = 1.0;
@@ -141,7 +151,12 @@ impl WheeledRobot {
             a8[(2 * i + 1, 1)] = 1.0;
             a8[(2 * i + 1, 2)] = p.x;
         }
-        let pseudo_forward = (a8.transpose() * a8).try_inverse().map(|m| m * a8.transpose())?;
+        let pseudo_forward = match kind {
+            WheeledKind::PseudoOmni => (a8.transpose() * a8)
+                .try_inverse()
+                .map(|m| m * a8.transpose())?,
+            _ => SMatrix::zeros(),
+        };
         Some(Self {
             kind,
             wheel_radius,
@@ -198,7 +213,9 @@ impl WheeledRobot {
     /// ICR, have the mean angle `delta`: solves (atan(Lk/(1 − kt/2)) + atan(Lk/(1 + kt/2)))/2 = δ.
     pub fn ackermann_curvature(&self, delta: f64) -> f64 {
         let (l, t) = (self.wheelbase, self.track);
-        let mean = |k: f64| ((l * k / (1.0 - k * t / 2.0)).atan() + (l * k / (1.0 + k * t / 2.0)).atan()) / 2.0;
+        let mean = |k: f64| {
+            ((l * k / (1.0 - k * t / 2.0)).atan() + (l * k / (1.0 + k * t / 2.0)).atan()) / 2.0
+        };
         let mut k = delta.tan() / l;
         for _ in 0..20 {
             let h = 1e-7;
@@ -219,7 +236,10 @@ impl WheeledRobot {
     /// Front wheel angles (left, right) of the car for a curvature, from the ICR.
     pub fn ackermann_wheel_angles(&self, k: f64) -> (f64, f64) {
         let (l, t) = (self.wheelbase, self.track);
-        ((l * k / (1.0 + k * t / 2.0)).atan(), (l * k / (1.0 - k * t / 2.0)).atan())
+        (
+            (l * k / (1.0 + k * t / 2.0)).atan(),
+            (l * k / (1.0 - k * t / 2.0)).atan(),
+        )
     }
 
     /// Body twist (u, v, r) from the joints.
@@ -236,7 +256,9 @@ impl WheeledRobot {
                 Vector3::new(u, 0.0, u * self.ackermann_curvature(j[1]))
             }
             WheeledKind::Omni3 => self.omni3_forward * Vector3::new(j[0], j[1], j[2]),
-            WheeledKind::Mecanum => self.mecanum_forward * nalgebra::Vector4::new(j[0], j[1], j[2], j[3]),
+            WheeledKind::Mecanum => {
+                self.mecanum_forward * nalgebra::Vector4::new(j[0], j[1], j[2], j[3])
+            }
             WheeledKind::PseudoOmni => {
                 let mut b = SMatrix::<f64, 8, 1>::zeros();
                 for i in 0..4 {
@@ -296,14 +318,19 @@ impl WheeledRobot {
                 angle += std::f64::consts::PI;
                 s = -s;
             }
-            let angle = crate::math::unwrap_angle(current, angle).clamp(-self.steering.max, self.steering.max);
+            let angle = crate::math::unwrap_angle(current, angle)
+                .clamp(-self.steering.max, self.steering.max);
             // Drive only as much as the wheel already points the right way.
             speeds[i] = s * (angle - current).cos().max(0.0);
             t[4 + i] = angle;
         }
         // Keep the twist's direction when a wheel would exceed its speed limit.
         let peak = speeds.iter().fold(0.0f64, |m, s| m.max(s.abs()));
-        let scale = if peak > self.wheel.max { self.wheel.max / peak } else { 1.0 };
+        let scale = if peak > self.wheel.max {
+            self.wheel.max / peak
+        } else {
+            1.0
+        };
         for i in 0..4 {
             t[i] = speeds[i] * scale;
         }

@@ -3,7 +3,9 @@
 
 use marine_sitl::config::{build_vehicle, parse_vehicle_str};
 use marine_sitl::{Simulation, Vehicle};
+use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -106,4 +108,61 @@ height_m = 0.3
 {extra}
 "#
     )
+}
+
+/// ArduPilot's side: an ephemeral UDP socket.
+pub struct FakeArduPilot {
+    pub sock: UdpSocket,
+    pub to: SocketAddr,
+}
+
+impl FakeArduPilot {
+    pub fn new(to: SocketAddr) -> Self {
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        sock.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        Self { sock, to }
+    }
+
+    pub fn send_raw(&self, bytes: &[u8]) {
+        self.sock.send_to(bytes, self.to).unwrap();
+    }
+
+    pub fn exchange(&self, rate: u16, frame: u32, pwm: &[u16]) -> String {
+        self.send_raw(&marine_sitl::link::ardupilot::encode_servo_packet(
+            rate, frame, pwm,
+        ));
+        self.recv().expect("a reply")
+    }
+
+    pub fn recv(&self) -> Option<String> {
+        let mut buf = [0u8; 2048];
+        match self.sock.recv_from(&mut buf) {
+            Ok((n, from)) => {
+                assert_eq!(from, self.to, "the reply comes from the simulator's port");
+                Some(String::from_utf8(buf[..n].to_vec()).unwrap())
+            }
+            Err(_) => None,
+        }
+    }
+}
+
+/// The numbers ArduPilot's parser reads: `strstr` for the key, then skip `key":` and scan.
+pub fn ap_field(reply: &str, key: &str) -> Vec<f64> {
+    let needle = format!("\"{key}\"");
+    let at = reply
+        .find(&needle)
+        .unwrap_or_else(|| panic!("no key {key} in {reply}"));
+    let rest = &reply[at + needle.len()..];
+    assert!(rest.starts_with(':'), "{key}: a colon right after the key");
+    let rest = &rest[1..];
+    if let Some(body) = rest.strip_prefix('[') {
+        let end = body.find(']').unwrap();
+        body[..end]
+            .split(',')
+            .map(|x| x.trim().parse().unwrap())
+            .collect()
+    } else {
+        let end = rest.find([',', '}']).unwrap();
+        vec![rest[..end].parse().unwrap()]
+    }
 }
