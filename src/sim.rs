@@ -96,21 +96,26 @@ impl Simulation {
         self.commands[index] = v;
     }
 
-    fn settle_instant_actuators(&mut self) {
+    /// Actuators without dynamics take their target at once; returns the voltage and the
+    /// targets, which hold for the whole step (the commands do).
+    fn settle_instant_actuators(&mut self) -> (f64, PerActuator) {
         let voltage = self.vehicle.voltage(&self.commands);
+        let targets = self.vehicle.actuator_targets(&self.commands, voltage);
         for (i, a) in self.vehicle.actuators.iter().enumerate() {
             if a.is_instant() {
-                self.state.actuators[i] = a.instant_state(self.commands[i], voltage);
+                self.state.actuators[i] = targets[i];
             }
         }
+        (voltage, targets)
     }
 
     fn integrate(&mut self, h: f64) {
-        self.settle_instant_actuators();
-        let voltage = self.vehicle.voltage(&self.commands);
+        let (voltage, targets) = self.settle_instant_actuators();
         let (vehicle, commands, external) = (&self.vehicle, &self.commands, &self.external_wrench);
         self.state = rk4_step(&self.state, h, |s| {
-            vehicle.derivative(s, commands, external, voltage).0
+            vehicle
+                .derivative(s, commands, &targets, external, voltage)
+                .0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
@@ -144,9 +149,14 @@ impl Simulation {
     /// The vehicle as sensors and logs see it now.
     pub fn kinematics(&self) -> Kinematics {
         let voltage = self.vehicle.voltage(&self.commands);
-        let (d, eval) =
-            self.vehicle
-                .derivative(&self.state, &self.commands, &self.external_wrench, voltage);
+        let targets = self.vehicle.actuator_targets(&self.commands, voltage);
+        let (d, eval) = self.vehicle.derivative(
+            &self.state,
+            &self.commands,
+            &targets,
+            &self.external_wrench,
+            voltage,
+        );
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
         let acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);

@@ -179,18 +179,28 @@ impl Vehicle {
         tau
     }
 
-    /// The full derivative under actuator commands and an external body wrench (marine
-    /// craft only: a wheeled robot's motion is set by its wheels).
+    /// Each actuator's target under the commands (see [`Actuator::target`]).
+    pub fn actuator_targets(&self, commands: &PerActuator, voltage: f64) -> PerActuator {
+        let mut targets = [0.0; MAX_ACTUATORS];
+        for (i, a) in self.actuators.iter().enumerate() {
+            targets[i] = a.target(commands[i], voltage);
+        }
+        targets
+    }
+
+    /// The full derivative under actuator commands (and their targets) and an external body
+    /// wrench (the wrench acts on marine craft only: a wheeled robot moves with its wheels).
     pub fn derivative(
         &self,
         s: &SimState,
         commands: &PerActuator,
+        targets: &PerActuator,
         external: &Vector6<f64>,
         voltage: f64,
     ) -> (SimDerivative, MarineEval) {
         let mut actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
-            actuators[i] = a.state_rate(s.actuators[i], commands[i], voltage);
+            actuators[i] = a.state_rate(s.actuators[i], targets[i]);
         }
         match &self.dynamics {
             Dynamics::Marine(body) => {

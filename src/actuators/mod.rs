@@ -65,9 +65,9 @@ pub struct FlowContext {
 }
 
 impl Actuator {
-    /// The value the actuator's state settles to under `command`, and its time constant
-    /// (0 = follows at once).
-    fn target(&self, command: f64, voltage: f64) -> f64 {
+    /// The value the actuator's state settles to under `command` (thrust, shaft speed,
+    /// deflection). Constant while the command is: the simulation computes it once a step.
+    pub fn target(&self, command: f64, voltage: f64) -> f64 {
         match &self.kind {
             ActuatorKind::TableThruster(t) => t.table.thrust(t.table_pwm.to_pwm(command), voltage),
             ActuatorKind::Propeller(p) => p.target(command),
@@ -101,9 +101,8 @@ impl Actuator {
         }
     }
 
-    /// Time derivative of the state.
-    pub fn state_rate(&self, state: f64, command: f64, voltage: f64) -> f64 {
-        let target = self.target(command, voltage);
+    /// Time derivative of the state towards its target.
+    pub fn state_rate(&self, state: f64, target: f64) -> f64 {
         match &self.kind {
             ActuatorKind::Fin(f) => f.deflection_rate(state, target),
             _ => {
@@ -115,11 +114,6 @@ impl Actuator {
                 }
             }
         }
-    }
-
-    /// State of an instant actuator under `command`.
-    pub fn instant_state(&self, command: f64, voltage: f64) -> f64 {
-        self.target(command, voltage)
     }
 
     /// Generalised force on the body (at CO, body axes) at the given state.

@@ -16,10 +16,13 @@ pub struct ThrusterTable {
     pub thrust_n: Vec<Vec<f64>>,
     /// `current_a[v][p]` (A).
     pub current_a: Vec<Vec<f64>>,
+    /// PWM spacing when evenly spaced.
+    pwm_step: Option<f64>,
 }
 
-/// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends).
-fn bracket(xs: &[f64], x: f64) -> (usize, f64) {
+/// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends). On an evenly
+/// spaced grid (`step` = Some, as the T200 data's 4 µs) the index is computed, not searched.
+fn bracket(xs: &[f64], step: Option<f64>, x: f64) -> (usize, f64) {
     if xs.len() == 1 || x <= xs[0] {
         return (0, 0.0);
     }
@@ -27,13 +30,24 @@ fn bracket(xs: &[f64], x: f64) -> (usize, f64) {
     if x >= xs[last] {
         return (last - 1, 1.0);
     }
-    let i = xs.partition_point(|&v| v <= x) - 1;
+    let i = match step {
+        Some(h) => (((x - xs[0]) / h) as usize).min(last - 1),
+        None => xs.partition_point(|&v| v <= x) - 1,
+    };
     (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
+}
+
+/// The common spacing of a grid, if it is evenly spaced.
+fn even_step(xs: &[f64]) -> Option<f64> {
+    let h = xs.get(1)? - xs[0];
+    xs.windows(2)
+        .all(|w| ((w[1] - w[0]) - h).abs() < 1e-9 * h.abs().max(1.0))
+        .then_some(h)
 }
 
 impl ThrusterTable {
     fn interp(&self, grid: &[Vec<f64>], pwm_us: f64, voltage: f64) -> f64 {
-        let (pi, pt) = bracket(&self.pwm_us, pwm_us);
+        let (pi, pt) = bracket(&self.pwm_us, self.pwm_step, pwm_us);
         let at_voltage = |vi: usize| {
             let row = &grid[vi];
             if pt == 0.0 {
@@ -47,7 +61,7 @@ impl ThrusterTable {
         if self.voltages.len() == 1 {
             return at_voltage(0);
         }
-        let (vi, vt) = bracket(&self.voltages, voltage);
+        let (vi, vt) = bracket(&self.voltages, None, voltage);
         if vt == 0.0 {
             at_voltage(vi)
         } else if vt == 1.0 {
@@ -162,6 +176,7 @@ impl ThrusterTable {
         }
         Ok(Self {
             voltages,
+            pwm_step: even_step(&pwm_us),
             pwm_us,
             thrust_n: thrust,
             current_a: current,

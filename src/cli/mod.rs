@@ -1,5 +1,6 @@
 //! The command line: argument parsing (clap) and the commands, each in its own module.
 
+mod bench;
 mod check;
 mod run;
 mod run_mavlink;
@@ -31,6 +32,8 @@ pub enum Command {
     /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002, or PX4 /
     /// MAVLink HIL over TCP, UDP or serial (--link mavlink:…).
     Run(run::RunArgs),
+    /// Time the physics step of each vehicle and the ArduPilot lockstep round trip.
+    Bench(bench::BenchArgs),
     /// Validate a vehicle file and print derived quantities (weights, mass matrix, natural
     /// periods, allocation matrix, channel maps).
     Check {
@@ -58,5 +61,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Simulate(args) => simulate::run(args),
         Command::Check { vehicle } => check::run(&vehicle),
         Command::Run(args) => run::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }

@@ -98,6 +98,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     }
                     reported = st.malformed;
                 }
+                if !out.status.due() {
+                    return;
+                }
                 let mode = if session.got_actuators
                     && session.lockstep_requested
                     && args.speedup.is_none()

@@ -45,6 +45,11 @@ impl StatusLine {
         let _ = writeln!(err, "{text}");
     }
 
+    /// Whether a redraw is due (so callers can skip formatting their counters).
+    pub fn due(&self) -> bool {
+        !self.quiet && self.last.elapsed() >= self.interval
+    }
+
     /// Redraws the status line if it is due. `frames` is the link's count of exchanges (for
     /// the rate); `counters` its own tallies, already worded.
     pub fn update(&mut self, sim: &Simulation, frames: u64, counters: &str) {

@@ -279,6 +279,8 @@ impl ArduPilotLink {
 pub struct ArduPilotServer {
     socket: UdpSocket,
     buf: [u8; 1024],
+    /// The read timeout last set (setting it costs a system call per packet otherwise).
+    timeout: Option<Duration>,
     pub link: ArduPilotLink,
 }
 
@@ -288,6 +290,7 @@ impl ArduPilotServer {
         Ok(Self {
             socket,
             buf: [0; 1024],
+            timeout: None,
             link: ArduPilotLink::new(),
         })
     }
@@ -302,8 +305,11 @@ impl ArduPilotServer {
         sim: &mut Simulation,
         timeout: Duration,
     ) -> io::Result<Option<FrameKind>> {
-        self.socket
-            .set_read_timeout(Some(timeout.max(Duration::from_micros(1))))?;
+        let timeout = timeout.max(Duration::from_micros(1));
+        if self.timeout != Some(timeout) {
+            self.socket.set_read_timeout(Some(timeout))?;
+            self.timeout = Some(timeout);
+        }
         let (len, from) = match self.socket.recv_from(&mut self.buf) {
             Ok(x) => x,
             Err(e)

@@ -155,14 +155,14 @@ impl MavDecoder {
                 self.skip(1);
                 return Some(Err(FrameError::Checksum { version, id }));
             }
-            let payload = f[header_len..crc_at].to_vec();
-            self.skip(frame_len);
             let mv = if v2 {
                 MavlinkVersion::V2
             } else {
                 MavlinkVersion::V1
             };
-            return Some(match MavMessage::parse(mv, id, &payload) {
+            let parsed = MavMessage::parse(mv, id, &f[header_len..crc_at]);
+            self.skip(frame_len);
+            return Some(match parsed {
                 Ok(msg) => {
                     self.stats.frames += 1;
                     Ok((
