@@ -399,3 +399,51 @@ fn a_rover_drives_over_the_ardupilot_link() {
         "rangefinder sees the ground: {rng}"
     );
 }
+
+#[test]
+fn a_rover_drives_over_mavlink_hil_with_px4_controls() {
+    use marine_sitl::link::hil::HilSession;
+    use marine_sitl::sensors::SensorSuite;
+    use mavlink::dialects::common::*;
+    let mut sim = Simulation::new(load("rover_ackermann.toml"), 1000);
+    let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
+    let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
+    // PX4 Ackermann rover (1060): steering on control 0, throttle on control 5.
+    let mut controls = [0.0f32; 16];
+    controls[0] = 0.3;
+    controls[5] = 0.5;
+    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec: 0,
+        flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+        controls,
+        mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+    });
+    let mut bytes = Vec::new();
+    let header = mavlink::MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    mavlink::write_versioned_msg(&mut bytes, mavlink::MavlinkVersion::V2, header, &msg).unwrap();
+    assert_eq!(session.receive(&bytes, &mut sim), 1);
+    assert!(session.armed && session.lockstep_requested);
+    let mut gps_fix = None;
+    let mut heartbeat_type = None;
+    for _ in 0..750 {
+        sim.advance(4000);
+        let out = session.emit(&sim).to_vec();
+        session.sent();
+        let mut reader = mavlink::MavlinkReader::new(&out[..]);
+        while let Ok((_, m)) = reader.read_any_message::<MavMessage>() {
+            match m {
+                MavMessage::HIL_GPS(g) => gps_fix = Some(g.fix_type),
+                MavMessage::HEARTBEAT(h) => heartbeat_type = Some(h.mavtype),
+                _ => {}
+            }
+        }
+    }
+    let (u, _, r) = twist(&sim);
+    assert!(u > 0.9 && r > 0.1, "drives and turns right: u {u}, r {r}");
+    assert_eq!(gps_fix, Some(3), "GPS fix on land");
+    assert_eq!(heartbeat_type, Some(MavType::MAV_TYPE_GROUND_ROVER));
+}
