@@ -3,53 +3,9 @@
 
 mod common;
 use common::*;
-use marine_sitl::link::ardupilot::{encode_servo_packet, ArduPilotServer, LinkStats};
-use marine_sitl::Simulation;
+use marine_sitl::link::ardupilot::encode_servo_packet;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::Duration;
-
-struct Server {
-    addr: SocketAddr,
-    stop: Arc<AtomicBool>,
-    handle: Option<JoinHandle<(Simulation, LinkStats)>>,
-}
-
-impl Server {
-    fn start(vehicle: &str, start_depth: Option<f64>) -> Server {
-        let mut sim = Simulation::new(load(vehicle), 1000);
-        if let Some(z) = start_depth {
-            sim.vehicle.initial.position_ned.z = z;
-            sim.reset();
-        }
-        let mut server = ArduPilotServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let handle = std::thread::spawn(move || {
-            server.serve_until(&mut sim, &flag).unwrap();
-            (sim, server.link.stats.clone())
-        });
-        Server {
-            addr,
-            stop,
-            handle: Some(handle),
-        }
-    }
-
-    fn finish(mut self) -> (Simulation, LinkStats) {
-        self.stop.store(true, Ordering::Relaxed);
-        self.handle.take().unwrap().join().unwrap()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-    }
-}
 
 fn timestamp(reply: &str) -> f64 {
     ap_field(reply, "timestamp")[0]

@@ -165,6 +165,19 @@ impl FakePx4 {
     }
 }
 
+/// A lockstep TCP link without noise and a scripted PX4 connected to it.
+fn px4_session(vehicle: &str, depth: Option<f64>) -> (Running, FakePx4) {
+    let run = start(
+        vehicle,
+        LinkSpec::TcpIn("127.0.0.1:0".into()),
+        depth,
+        None,
+        no_noise_lockstep(),
+    );
+    let px4 = FakePx4::connect(run.addr.unwrap());
+    (run, px4)
+}
+
 fn no_noise_lockstep() -> ClockOptions {
     ClockOptions {
         speedup: None,
@@ -174,14 +187,7 @@ fn no_noise_lockstep() -> ClockOptions {
 
 #[test]
 fn px4_lockstep_over_tcp_gets_the_sensor_stream_it_needs() {
-    let run = start(
-        "remus100.toml",
-        LinkSpec::TcpIn("127.0.0.1:0".into()),
-        Some(10.0),
-        None,
-        no_noise_lockstep(),
-    );
-    let mut px4 = FakePx4::connect(run.addr.unwrap());
+    let (run, mut px4) = px4_session("remus100.toml", Some(10.0));
     let mut others = Vec::new();
     let mut sensors = Vec::new();
     for _ in 0..750 {
@@ -435,14 +441,7 @@ fn px4_reconnecting_is_accepted_and_time_never_goes_back() {
 fn px4_heavy_controls_drive_the_thrusters_through_the_airframe_map() {
     // Airframe 1022: all eight thrusters +0.3 on controls 0..3 (horizontal) in PX4's geometry
     // push forward (each horizontal axis has +x).
-    let run = start(
-        "bluerov2_heavy.toml",
-        LinkSpec::TcpIn("127.0.0.1:0".into()),
-        Some(3.0),
-        None,
-        no_noise_lockstep(),
-    );
-    let mut px4 = FakePx4::connect(run.addr.unwrap());
+    let (run, mut px4) = px4_session("bluerov2_heavy.toml", Some(3.0));
     let mut others = Vec::new();
     let mut c = [0.0f32; 16];
     c[..4].copy_from_slice(&[0.4, 0.4, 0.4, 0.4]);
@@ -530,14 +529,7 @@ fn a_script_drives_a_vehicle_with_servo_output_raw_over_udp() {
 
 #[test]
 fn garbage_and_bad_checksums_are_counted_and_dropped() {
-    let run = start(
-        "remus100.toml",
-        LinkSpec::TcpIn("127.0.0.1:0".into()),
-        Some(10.0),
-        None,
-        no_noise_lockstep(),
-    );
-    let mut px4 = FakePx4::connect(run.addr.unwrap());
+    let (run, mut px4) = px4_session("remus100.toml", Some(10.0));
     let mut others = Vec::new();
     let s = px4.next_sensor(&mut others);
     let mut frame = Vec::new();

@@ -369,17 +369,8 @@ fn every_rover_runs_in_simulate_and_has_sensors_on_land() {
 
 #[test]
 fn a_rover_drives_over_the_ardupilot_link() {
-    use marine_sitl::link::ardupilot::ArduPilotServer;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
-    let mut sim = Simulation::new(load("rover_skid.toml"), 1000);
-    let mut server = ArduPilotServer::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let handle = std::thread::spawn(move || {
-        server.serve_until(&mut sim, &flag).unwrap();
-    });
+    let server = Server::start("rover_skid.toml", None);
+    let addr = server.addr;
     let ap = FakeArduPilot::new(addr);
     let mut reply = String::new();
     let mut pwm = [0u16; 16];
@@ -388,8 +379,7 @@ fn a_rover_drives_over_the_ardupilot_link() {
     for f in 0..=800 {
         reply = ap.exchange(400, f, &pwm);
     }
-    stop.store(true, Ordering::Relaxed);
-    handle.join().unwrap();
+    server.finish();
     let p = ap_field(&reply, "position");
     assert!(p[0] > 1.0 && p[1] > 0.1, "forward and to the right: {p:?}");
     assert!((p[2] + 0.10).abs() < 1e-9, "on the ground, IMU 0.1 m up");

@@ -166,3 +166,45 @@ pub fn ap_field(reply: &str, key: &str) -> Vec<f64> {
         vec![rest[..end].parse().unwrap()]
     }
 }
+
+/// An ArduPilot JSON server for a vehicle, in its own thread on a free loopback port.
+pub struct Server {
+    pub addr: SocketAddr,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    handle: Option<std::thread::JoinHandle<(Simulation, marine_sitl::link::ardupilot::LinkStats)>>,
+}
+
+impl Server {
+    pub fn start(vehicle: &str, start_depth: Option<f64>) -> Server {
+        let mut sim = Simulation::new(load(vehicle), 1000);
+        if let Some(z) = start_depth {
+            sim.vehicle.initial.position_ned.z = z;
+            sim.reset();
+        }
+        let mut server =
+            marine_sitl::link::ardupilot::ArduPilotServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::spawn(move || {
+            server.serve_until(&mut sim, &flag).unwrap();
+            (sim, server.link.stats.clone())
+        });
+        Server {
+            addr,
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    pub fn finish(mut self) -> (Simulation, marine_sitl::link::ardupilot::LinkStats) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.handle.take().unwrap().join().unwrap()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
