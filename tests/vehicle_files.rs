@@ -149,3 +149,60 @@ fn a_missing_file_is_an_error_not_a_panic() {
     assert!(matches!(e, ConfigError::Io { .. }));
     assert!(e.to_string().contains("no/such/vehicle.toml"));
 }
+
+fn with_actuator(actuator: &str) -> String {
+    format!("{}\n[[actuators]]\n{actuator}\n", good())
+}
+
+#[test]
+fn actuator_errors_point_at_their_own_line_and_key() {
+    let thruster = "kind = \"propeller\"\nname = \"prop\"\nposition_m = [-0.5, 0, 0]\ndirection = [1, 0, 0]\nshaft_speed_max = 100.0\nk_forward = 0.01";
+    // A good one loads.
+    let path = Path::new("params/vehicles/bad.toml");
+    let text = with_actuator(thruster);
+    build_vehicle(&parse_vehicle_str(&text, path).unwrap(), path).unwrap();
+    let line_of =
+        |text: &str, needle: &str| text.lines().position(|l| l.contains(needle)).unwrap() + 1;
+
+    let bad_type =
+        with_actuator(&thruster.replace("shaft_speed_max = 100.0", "shaft_speed_max = \"fast\""));
+    let e = error_of(&bad_type);
+    assert!(
+        e.contains(&format!("line {}", line_of(&bad_type, "\"fast\""))),
+        "{e}"
+    );
+    assert!(
+        e.contains("invalid type: string \"fast\", expected f64"),
+        "{e}"
+    );
+
+    let foreign = with_actuator(&format!("{thruster}\nhinge_axis = [0, 0, 1]"));
+    let e = error_of(&foreign);
+    assert!(
+        e.contains("actuators[0] (prop).hinge_axis: does not apply to a `propeller` actuator"),
+        "{e}"
+    );
+
+    let missing = with_actuator(&thruster.replace("shaft_speed_max = 100.0\n", ""));
+    let e = error_of(&missing);
+    assert!(
+        e.contains("actuators[0] (prop).shaft_speed_max: required for a `propeller` actuator"),
+        "{e}"
+    );
+
+    let fin = "kind = \"fin\"\nname = \"rudder\"\nposition_m = [-0.5, 0, 0]\nhinge_axis = [0, 0, -1]\narea_m2 = 0.01\nmax_deflection_deg = 30\nlift = { model = \"linear\", cl_alfa = 3.0 }";
+    let bad_lift = with_actuator(fin);
+    let e = error_of(&bad_lift);
+    assert!(
+        e.contains(&format!("line {}", line_of(&bad_lift, "cl_alfa")))
+            && e.contains("unknown field `cl_alfa`"),
+        "{e}"
+    );
+    let e = error_of(&with_actuator(
+        &fin.replace("cl_alfa = 3.0", "file = \"x.csv\""),
+    ));
+    assert!(
+        e.contains("lift.file: does not apply to the `linear` lift model"),
+        "{e}"
+    );
+}

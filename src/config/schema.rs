@@ -298,10 +298,56 @@ fn default_pwm_max() -> f64 {
     1900.0
 }
 
-/// One actuator; `kind` selects the model.
+/// One actuator as written in the file: `kind` selects the model, and only that model's keys
+/// may appear. A flat table (rather than a serde-tagged enum) so that a wrong key or type is
+/// reported at its own line and column; [`ActuatorSection::spec`] turns it into the typed
+/// section of its kind.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum ActuatorSection {
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSection {
+    /// `table_thruster`, `propeller` or `fin`.
+    pub kind: ActuatorKindName,
+    pub name: String,
+    pub position_m: [f64; 3],
+    pub direction: Option<[f64; 3]>,
+    pub table: Option<String>,
+    pub voltage_v: Option<f64>,
+    pub time_constant_s: Option<f64>,
+    pub pwm: Option<PwmSection>,
+    pub shaft_speed_unit: Option<ShaftSpeedUnit>,
+    pub shaft_speed_max: Option<f64>,
+    pub shaft_speed_min: Option<f64>,
+    pub k_forward: Option<f64>,
+    pub k_reverse: Option<f64>,
+    pub diameter_m: Option<f64>,
+    pub kt0: Option<f64>,
+    pub kt_at_j_max: Option<f64>,
+    pub kq0: Option<f64>,
+    pub kq_at_j_max: Option<f64>,
+    pub j_max: Option<f64>,
+    pub wake_fraction: Option<f64>,
+    pub thrust_deduction: Option<f64>,
+    pub torque_reaction_factor: Option<f64>,
+    pub hinge_axis: Option<[f64; 3]>,
+    pub chord_direction: Option<[f64; 3]>,
+    pub area_m2: Option<f64>,
+    pub chord_m: Option<f64>,
+    pub max_deflection_deg: Option<f64>,
+    pub rate_limit_deg_s: Option<f64>,
+    pub lift: Option<LiftSection>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActuatorKindName {
+    TableThruster,
+    Propeller,
+    Fin,
+}
+
+/// An actuator of one kind, with its defaults filled in.
+#[derive(Debug, Clone)]
+pub enum ActuatorSpec {
     /// A thruster from a measured table (thrust and current against PWM and voltage).
     TableThruster(TableThrusterSection),
     /// A propeller from a shaft-speed model: T = k·n|n|, or K_T(J) with the advance ratio.
@@ -311,32 +357,179 @@ pub enum ActuatorSection {
 }
 
 impl ActuatorSection {
-    pub fn name(&self) -> &str {
-        match self {
-            ActuatorSection::TableThruster(t) => &t.name,
-            ActuatorSection::Propeller(p) => &p.name,
-            ActuatorSection::Fin(f) => &f.name,
+    /// The keys this file set, by name (for "does not apply" errors).
+    fn keys_set(&self) -> Vec<&'static str> {
+        let mut keys = Vec::new();
+        let mut add = |name: &'static str, set: bool| {
+            if set {
+                keys.push(name);
+            }
+        };
+        add("direction", self.direction.is_some());
+        add("table", self.table.is_some());
+        add("voltage_v", self.voltage_v.is_some());
+        add("shaft_speed_unit", self.shaft_speed_unit.is_some());
+        add("shaft_speed_max", self.shaft_speed_max.is_some());
+        add("shaft_speed_min", self.shaft_speed_min.is_some());
+        add("k_forward", self.k_forward.is_some());
+        add("k_reverse", self.k_reverse.is_some());
+        add("diameter_m", self.diameter_m.is_some());
+        add("kt0", self.kt0.is_some());
+        add("kt_at_j_max", self.kt_at_j_max.is_some());
+        add("kq0", self.kq0.is_some());
+        add("kq_at_j_max", self.kq_at_j_max.is_some());
+        add("j_max", self.j_max.is_some());
+        add("wake_fraction", self.wake_fraction.is_some());
+        add("thrust_deduction", self.thrust_deduction.is_some());
+        add(
+            "torque_reaction_factor",
+            self.torque_reaction_factor.is_some(),
+        );
+        add("hinge_axis", self.hinge_axis.is_some());
+        add("chord_direction", self.chord_direction.is_some());
+        add("area_m2", self.area_m2.is_some());
+        add("chord_m", self.chord_m.is_some());
+        add("max_deflection_deg", self.max_deflection_deg.is_some());
+        add("rate_limit_deg_s", self.rate_limit_deg_s.is_some());
+        add("lift", self.lift.is_some());
+        keys
+    }
+
+    /// The typed section of this kind, or (key, reason) for a missing or foreign key.
+    pub fn spec(&self) -> Result<ActuatorSpec, (String, String)> {
+        const COMMON: [&str; 1] = ["direction"];
+        const TABLE: [&str; 2] = ["table", "voltage_v"];
+        const PROPELLER: [&str; 15] = [
+            "shaft_speed_unit",
+            "shaft_speed_max",
+            "shaft_speed_min",
+            "k_forward",
+            "k_reverse",
+            "diameter_m",
+            "kt0",
+            "kt_at_j_max",
+            "kq0",
+            "kq_at_j_max",
+            "j_max",
+            "wake_fraction",
+            "thrust_deduction",
+            "torque_reaction_factor",
+            "direction",
+        ];
+        const FIN: [&str; 7] = [
+            "hinge_axis",
+            "chord_direction",
+            "area_m2",
+            "chord_m",
+            "max_deflection_deg",
+            "rate_limit_deg_s",
+            "lift",
+        ];
+        let (kind_name, allowed): (&str, Vec<&str>) = match self.kind {
+            ActuatorKindName::TableThruster => (
+                "table_thruster",
+                COMMON.iter().chain(TABLE.iter()).copied().collect(),
+            ),
+            ActuatorKindName::Propeller => ("propeller", PROPELLER.to_vec()),
+            ActuatorKindName::Fin => ("fin", FIN.to_vec()),
+        };
+        if let Some(k) = self.keys_set().into_iter().find(|k| !allowed.contains(k)) {
+            return Err((
+                k.to_string(),
+                format!("does not apply to a `{kind_name}` actuator"),
+            ));
         }
+        let need = |key: &str, v: Option<f64>| {
+            v.ok_or_else(|| {
+                (
+                    key.to_string(),
+                    format!("required for a `{kind_name}` actuator"),
+                )
+            })
+        };
+        let need3 = |key: &str, v: Option<[f64; 3]>| {
+            v.ok_or_else(|| {
+                (
+                    key.to_string(),
+                    format!("required for a `{kind_name}` actuator"),
+                )
+            })
+        };
+        let pwm = self.pwm.unwrap_or_default();
+        let time_constant_s = self.time_constant_s.unwrap_or(0.0);
+        Ok(match self.kind {
+            ActuatorKindName::TableThruster => ActuatorSpec::TableThruster(TableThrusterSection {
+                name: self.name.clone(),
+                position_m: self.position_m,
+                direction: need3("direction", self.direction)?,
+                table: self.table.clone().unwrap_or_else(default_t200_table),
+                voltage_v: self.voltage_v.unwrap_or_else(default_voltage),
+                time_constant_s,
+                pwm,
+            }),
+            ActuatorKindName::Propeller => ActuatorSpec::Propeller(PropellerSection {
+                name: self.name.clone(),
+                position_m: self.position_m,
+                direction: need3("direction", self.direction)?,
+                shaft_speed_unit: self.shaft_speed_unit.unwrap_or_default(),
+                shaft_speed_max: need("shaft_speed_max", self.shaft_speed_max)?,
+                shaft_speed_min: self.shaft_speed_min,
+                time_constant_s,
+                k_forward: self.k_forward,
+                k_reverse: self.k_reverse,
+                diameter_m: self.diameter_m,
+                kt0: self.kt0,
+                kt_at_j_max: self.kt_at_j_max,
+                kq0: self.kq0,
+                kq_at_j_max: self.kq_at_j_max,
+                j_max: self.j_max,
+                wake_fraction: self.wake_fraction.unwrap_or(0.0),
+                thrust_deduction: self.thrust_deduction.unwrap_or(0.0),
+                torque_reaction_factor: self.torque_reaction_factor.unwrap_or(0.0),
+                pwm,
+            }),
+            ActuatorKindName::Fin => {
+                let lift = self
+                    .lift
+                    .as_ref()
+                    .ok_or_else(|| {
+                        (
+                            "lift".to_string(),
+                            "required for a `fin` actuator".to_string(),
+                        )
+                    })?
+                    .spec()
+                    .map_err(|(k, why)| (format!("lift.{k}"), why))?;
+                ActuatorSpec::Fin(FinSection {
+                    name: self.name.clone(),
+                    position_m: self.position_m,
+                    hinge_axis: need3("hinge_axis", self.hinge_axis)?,
+                    chord_direction: self.chord_direction.unwrap_or_else(default_chord),
+                    area_m2: need("area_m2", self.area_m2)?,
+                    chord_m: self.chord_m,
+                    max_deflection_deg: need("max_deflection_deg", self.max_deflection_deg)?,
+                    rate_limit_deg_s: self.rate_limit_deg_s,
+                    time_constant_s,
+                    lift,
+                    pwm,
+                })
+            }
+        })
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone)]
 pub struct TableThrusterSection {
     pub name: String,
     pub position_m: [f64; 3],
     /// Direction of positive thrust, body axes (normalised on load).
     pub direction: [f64; 3],
     /// The table, relative to this vehicle file (columns as in `params/actuators/t200.csv`).
-    #[serde(default = "default_t200_table")]
     pub table: String,
     /// Battery voltage when no battery is modelled (V).
-    #[serde(default = "default_voltage")]
     pub voltage_v: f64,
     /// First-order lag of the thrust (s); 0 = none.
-    #[serde(default)]
     pub time_constant_s: f64,
-    #[serde(default)]
     pub pwm: PwmSection,
 }
 
@@ -347,21 +540,18 @@ fn default_voltage() -> f64 {
     16.0
 }
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone)]
 pub struct PropellerSection {
     pub name: String,
     pub position_m: [f64; 3],
     pub direction: [f64; 3],
     /// Shaft speed unit of the limits and k values: `rad_s` or `rpm`.
-    #[serde(default)]
     pub shaft_speed_unit: ShaftSpeedUnit,
     /// Shaft speed at command +1 (in `shaft_speed_unit`).
     pub shaft_speed_max: f64,
     /// Shaft speed at command −1 (negative; default −shaft_speed_max).
     pub shaft_speed_min: Option<f64>,
     /// First-order lag of the shaft speed (s).
-    #[serde(default)]
     pub time_constant_s: f64,
     /// Quadratic model: thrust = k·n·|n| (N per unit²), forward and reverse.
     pub k_forward: Option<f64>,
@@ -376,16 +566,12 @@ pub struct PropellerSection {
     pub kq_at_j_max: Option<f64>,
     pub j_max: Option<f64>,
     /// Wake fraction w: V_a = (1 − w)·U.
-    #[serde(default)]
     pub wake_fraction: f64,
     /// Thrust deduction t: the hull feels (1 − t)·T.
-    #[serde(default)]
     pub thrust_deduction: f64,
     /// Fraction of the shaft torque Q felt by the hull as a moment about the shaft
     /// (reaction; 0 = none).
-    #[serde(default)]
     pub torque_reaction_factor: f64,
-    #[serde(default)]
     pub pwm: PwmSection,
 }
 
@@ -397,8 +583,7 @@ pub enum ShaftSpeedUnit {
     Rpm,
 }
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone)]
 pub struct FinSection {
     pub name: String,
     /// Centre of pressure (m, FRD from CO).
@@ -406,7 +591,6 @@ pub struct FinSection {
     /// Hinge (span) axis; a positive deflection turns the chord right-handed about it.
     pub hinge_axis: [f64; 3],
     /// Chord direction (leading edge) at zero deflection; default body +x.
-    #[serde(default = "default_chord")]
     pub chord_direction: [f64; 3],
     pub area_m2: f64,
     /// Chord length (m), for the pitching moment C_M (only with a table that has C_M).
@@ -415,10 +599,8 @@ pub struct FinSection {
     /// Deflection rate limit (deg/s); none if absent.
     pub rate_limit_deg_s: Option<f64>,
     /// First-order lag of the deflection (s).
-    #[serde(default)]
     pub time_constant_s: f64,
     pub lift: LiftModelSection,
-    #[serde(default)]
     pub pwm: PwmSection,
 }
 
@@ -426,15 +608,86 @@ fn default_chord() -> [f64; 3] {
     [1.0, 0.0, 0.0]
 }
 
+/// `lift = { model = "linear", … }` or `{ model = "table", … }` as written.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case")]
+#[serde(deny_unknown_fields)]
+pub struct LiftSection {
+    pub model: LiftModelName,
+    pub cl_alpha_per_rad: Option<f64>,
+    pub cd0: Option<f64>,
+    pub cd_alpha2_per_rad2: Option<f64>,
+    pub file: Option<String>,
+    pub source: Option<String>,
+    pub reynolds: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LiftModelName {
+    Linear,
+    Table,
+}
+
+impl LiftSection {
+    fn spec(&self) -> Result<LiftModelSection, (String, String)> {
+        let missing = |k: &str| {
+            (
+                k.to_string(),
+                format!("required by the `{:?}` lift model", self.model).to_lowercase(),
+            )
+        };
+        let foreign = |k: &str| {
+            (
+                k.to_string(),
+                format!("does not apply to the `{:?}` lift model", self.model).to_lowercase(),
+            )
+        };
+        match self.model {
+            LiftModelName::Linear => {
+                for (k, set) in [
+                    ("file", self.file.is_some()),
+                    ("source", self.source.is_some()),
+                    ("reynolds", self.reynolds.is_some()),
+                ] {
+                    if set {
+                        return Err(foreign(k));
+                    }
+                }
+                Ok(LiftModelSection::Linear {
+                    cl_alpha_per_rad: self
+                        .cl_alpha_per_rad
+                        .ok_or_else(|| missing("cl_alpha_per_rad"))?,
+                    cd0: self.cd0.unwrap_or(0.0),
+                    cd_alpha2_per_rad2: self.cd_alpha2_per_rad2.unwrap_or(0.0),
+                })
+            }
+            LiftModelName::Table => {
+                for (k, set) in [
+                    ("cl_alpha_per_rad", self.cl_alpha_per_rad.is_some()),
+                    ("cd0", self.cd0.is_some()),
+                    ("cd_alpha2_per_rad2", self.cd_alpha2_per_rad2.is_some()),
+                ] {
+                    if set {
+                        return Err(foreign(k));
+                    }
+                }
+                Ok(LiftModelSection::Table {
+                    file: self.file.clone().ok_or_else(|| missing("file"))?,
+                    source: self.source.clone().ok_or_else(|| missing("source"))?,
+                    reynolds: self.reynolds.ok_or_else(|| missing("reynolds"))?,
+                })
+            }
+        }
+    }
+}
+
+/// A fin's section coefficients, with its defaults filled in.
+#[derive(Debug, Clone)]
 pub enum LiftModelSection {
     /// C_L = a·α, C_D = C_D0 + k·α² (what Fossen's reference models use).
     Linear {
         cl_alpha_per_rad: f64,
-        #[serde(default)]
         cd0: f64,
-        #[serde(default)]
         cd_alpha2_per_rad2: f64,
     },
     /// Section coefficients from a CSV (`source,Re,alpha_deg,cl,cd[,cm]`).

@@ -181,8 +181,8 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     let fixed_voltage = file
         .actuators
         .iter()
-        .find_map(|a| match a {
-            ActuatorSection::TableThruster(t) => Some(t.voltage_v),
+        .find_map(|a| match a.kind {
+            ActuatorKindName::TableThruster => Some(a.voltage_v.unwrap_or(16.0)),
             _ => None,
         })
         .unwrap_or(16.0);
@@ -548,16 +548,19 @@ fn build_actuators(
     }
     let mut tables: HashMap<PathBuf, Arc<ThrusterTable>> = HashMap::new();
     let mut out: Vec<Actuator> = Vec::new();
-    for (k, s) in sections.iter().enumerate() {
-        let key = format!("actuators[{k}] ({})", s.name());
-        if s.name().trim().is_empty() {
+    for (k, section) in sections.iter().enumerate() {
+        let key = format!("actuators[{k}] ({})", section.name);
+        if section.name.trim().is_empty() {
             return Err(c.invalid(&format!("actuators[{k}].name"), "must not be empty"));
         }
-        if out.iter().any(|a| a.name == s.name()) {
-            return Err(c.invalid(&key, format!("two actuators are named `{}`", s.name())));
+        if out.iter().any(|a| a.name == section.name) {
+            return Err(c.invalid(&key, format!("two actuators are named `{}`", section.name)));
         }
-        let actuator = match s {
-            ActuatorSection::TableThruster(t) => {
+        let spec = section
+            .spec()
+            .map_err(|(field, why)| c.invalid(&format!("{key}.{field}"), why))?;
+        let actuator = match &spec {
+            ActuatorSpec::TableThruster(t) => {
                 let table_path = c.relative_path(&t.table);
                 let table = match tables.get(&table_path) {
                     Some(t) => t.clone(),
@@ -581,12 +584,12 @@ fn build_actuators(
                     }),
                 }
             }
-            ActuatorSection::Propeller(p) => Actuator {
+            ActuatorSpec::Propeller(p) => Actuator {
                 name: p.name.clone(),
                 pwm: pwm_map(c, &format!("{key}.pwm"), &p.pwm)?,
                 kind: ActuatorKind::Propeller(build_propeller(c, &key, p)?),
             },
-            ActuatorSection::Fin(f) => Actuator {
+            ActuatorSpec::Fin(f) => Actuator {
                 name: f.name.clone(),
                 pwm: pwm_map(c, &format!("{key}.pwm"), &f.pwm)?,
                 kind: ActuatorKind::Fin(build_fin(c, &key, f)?),
