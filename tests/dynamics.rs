@@ -20,6 +20,7 @@ fn neutral_level_body_at_rest_stays_at_rest_for_a_minute() {
     let start = sim.state.body;
     sim.advance(60_000_000);
     let b = sim.state.body;
+    println!("at rest after 60 s: moved {:e} m", (b.position_ned - start.position_ned).norm());
     assert!(
         (b.position_ned - start.position_ned).norm() < 1e-9,
         "{:?}",
@@ -45,6 +46,7 @@ fn buoyant_body_rises_and_floats_at_the_right_draft() {
     };
     let expected_cb_depth = height * (10.0 / 12.5 - 0.5);
     let cb_depth = b.position_ned.z + (b.unit_attitude() * sim.vehicle.marine().unwrap().r_b).z;
+    println!("floats with the CB at {cb_depth:.6} m, expected {expected_cb_depth:.6} m");
     assert!(
         (cb_depth - expected_cb_depth).abs() < 1e-4,
         "CB at {cb_depth}, expected {expected_cb_depth}"
@@ -66,6 +68,7 @@ fn terminal_surge_speed_matches_linear_plus_quadratic_damping() {
     sim.advance(60_000_000);
     let analytic = (-d_lin + (d_lin * d_lin + 4.0 * d_quad * force).sqrt()) / (2.0 * d_quad);
     let u = sim.state.body.velocity_body.x;
+    println!("terminal surge {u:.6} m/s, analytic {analytic:.6} ({:+.4} %)", 100.0 * (u - analytic) / analytic);
     assert!(
         (u - analytic).abs() / analytic < 1e-3,
         "u = {u}, analytic {analytic}"
@@ -84,6 +87,7 @@ fn pure_rotation_keeps_the_quaternion_unit_for_a_million_steps() {
         sim.step();
         worst = worst.max((sim.state.body.attitude.norm() - 1.0).abs());
     }
+    println!("|q| − 1 at most {worst:e} over 10⁶ steps");
     assert!(worst < 1e-12, "|q| drifted by {worst}");
     assert!(sim.state.body.rates_body.norm() > 1.0, "still spinning");
 }
@@ -160,6 +164,7 @@ fn heeled_body_rights_itself_with_the_predicted_period() {
     }
     assert!(crossings.len() >= 3);
     let measured = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+    println!("roll period {measured:.5} s, predicted {predicted:.5} s ({:+.3} %)", 100.0 * (measured - predicted) / predicted);
     assert!(
         (measured - predicted).abs() / predicted < 0.02,
         "period {measured} s, predicted {predicted} s"
