@@ -20,7 +20,10 @@ fn neutral_level_body_at_rest_stays_at_rest_for_a_minute() {
     let start = sim.state.body;
     sim.advance(60_000_000);
     let b = sim.state.body;
-    println!("at rest after 60 s: moved {:e} m", (b.position_ned - start.position_ned).norm());
+    println!(
+        "at rest after 60 s: moved {:e} m",
+        (b.position_ned - start.position_ned).norm()
+    );
     assert!(
         (b.position_ned - start.position_ned).norm() < 1e-9,
         "{:?}",
@@ -68,7 +71,10 @@ fn terminal_surge_speed_matches_linear_plus_quadratic_damping() {
     sim.advance(60_000_000);
     let analytic = (-d_lin + (d_lin * d_lin + 4.0 * d_quad * force).sqrt()) / (2.0 * d_quad);
     let u = sim.state.body.velocity_body.x;
-    println!("terminal surge {u:.6} m/s, analytic {analytic:.6} ({:+.4} %)", 100.0 * (u - analytic) / analytic);
+    println!(
+        "terminal surge {u:.6} m/s, analytic {analytic:.6} ({:+.4} %)",
+        100.0 * (u - analytic) / analytic
+    );
     assert!(
         (u - analytic).abs() / analytic < 1e-3,
         "u = {u}, analytic {analytic}"
@@ -164,7 +170,10 @@ fn heeled_body_rights_itself_with_the_predicted_period() {
     }
     assert!(crossings.len() >= 3);
     let measured = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
-    println!("roll period {measured:.5} s, predicted {predicted:.5} s ({:+.3} %)", 100.0 * (measured - predicted) / predicted);
+    println!(
+        "roll period {measured:.5} s, predicted {predicted:.5} s ({:+.3} %)",
+        100.0 * (measured - predicted) / predicted
+    );
     assert!(
         (measured - predicted).abs() / predicted < 0.02,
         "period {measured} s, predicted {predicted} s"

@@ -1,0 +1,137 @@
+//! The command line as a user runs it.
+
+mod common;
+use common::*;
+use std::process::Command;
+
+fn marine_sitl(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn simulate_writes_the_documented_csv() {
+    let out = std::env::temp_dir().join(format!("marine-sitl-cli-{}.csv", std::process::id()));
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/otter.toml",
+        "--duration",
+        "1",
+        "--every",
+        "0.25",
+        "--set",
+        "port=0.5@0.2:0.6",
+        "--set",
+        "starboard=2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let _ = std::fs::remove_file(&out);
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(
+        text.lines().next().unwrap(),
+        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard"
+    );
+    assert_eq!(rows.len(), 5, "t = 0, 0.25, 0.5, 0.75, 1");
+    let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(times, [0.0, 0.25, 0.5, 0.75, 1.0]);
+    // port is on only inside its window; starboard's 2 is clamped to 1.
+    let port: Vec<f64> = rows.iter().map(|r| r[13]).collect();
+    assert_eq!(port, [0.0, 0.5, 0.5, 0.0, 0.0]);
+    assert!(rows.iter().all(|r| r[14] == 1.0));
+}
+
+#[test]
+fn simulate_prints_a_summary_with_force_and_torque() {
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/remus100.toml",
+        "--duration",
+        "5",
+        "--force",
+        "20,0,0",
+        "--torque",
+        "0,0,-1",
+    ]);
+    assert!(o.status.success());
+    let s = String::from_utf8_lossy(&o.stdout);
+    for word in ["position", "attitude", "velocity", "distance", "steps/s"] {
+        assert!(s.contains(word), "{word} in {s}");
+    }
+}
+
+#[test]
+fn bad_arguments_say_what_is_wrong() {
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/otter.toml",
+        "--duration",
+        "1",
+        "--set",
+        "rudder=0.5",
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("no actuator named `rudder`") && e.contains("port, starboard"),
+        "{e}"
+    );
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/otter.toml",
+        "--duration",
+        "1",
+        "--set",
+        "port=0.5@3:1",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("T0 must not be after T1"));
+    let o = marine_sitl(&[
+        "run",
+        "params/vehicles/remus100.toml",
+        "--exit-after",
+        "0.1",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no [ardupilot] channel map"));
+    let o = marine_sitl(&[
+        "run",
+        "params/vehicles/remus100.toml",
+        "--link",
+        "mavlink:tcp:1:2",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown transport `tcp`"));
+    let o = marine_sitl(&["check", "params/vehicles/nope.toml"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("params/vehicles/nope.toml: cannot read"));
+}
+
+#[test]
+fn check_reports_every_catalogue_file() {
+    let o = marine_sitl(&["check", "params/vehicles/rover_ackermann.toml"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("ground robot — valid") && s.contains("tightest turn"),
+        "{s}"
+    );
+    let o = marine_sitl(&["check", "params/vehicles/bluerov2_heavy.toml"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("net buoyancy")
+            && s.contains("roll")
+            && s.contains("allocation matrix")
+            && s.contains("PX4 HIL_ACTUATOR_CONTROLS (airframe 1022)"),
+        "{s}"
+    );
+    let o = marine_sitl(&["--help"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    for cmd in ["simulate", "run", "check", "bench"] {
+        assert!(s.contains(cmd), "{s}");
+    }
+}
