@@ -152,16 +152,6 @@ impl Actuator {
             ActuatorKind::Input => "command input",
         }
     }
-
-    /// Unit of the state, for logs.
-    pub fn state_unit(&self) -> &'static str {
-        match &self.kind {
-            ActuatorKind::TableThruster(_) => "N",
-            ActuatorKind::Propeller(_) => "shaft",
-            ActuatorKind::Fin(_) => "rad",
-            ActuatorKind::Input => "",
-        }
-    }
 }
 
 /// A battery whose terminal voltage sags with the current the thrusters draw.

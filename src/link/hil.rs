@@ -161,10 +161,6 @@ impl HilSession {
         }
     }
 
-    pub fn decoder_stats(&self) -> super::mavlink_codec::DecoderStats {
-        self.decoder.stats
-    }
-
     /// Feeds received bytes; applies what they ask. Returns the number of actuator messages
     /// (HIL_ACTUATOR_CONTROLS or SERVO_OUTPUT_RAW) among them. Replies (COMMAND_ACK) are
     /// queued for the next [`HilSession::emit`].

@@ -187,15 +187,3 @@ impl MavDecoder {
         }
     }
 }
-
-/// Encodes one message as a MAVLink 1 frame (for tests and peers that speak only v1).
-pub fn encode_v1(system_id: u8, component_id: u8, sequence: u8, msg: &MavMessage) -> Vec<u8> {
-    let mut out = Vec::new();
-    let header = MavHeader {
-        system_id: system_id.into(),
-        component_id,
-        sequence,
-    };
-    let _ = mavlink::write_v1_msg(&mut out, header, msg);
-    out
-}
