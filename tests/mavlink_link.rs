@@ -178,6 +178,20 @@ fn px4_session(vehicle: &str, depth: Option<f64>) -> (Running, FakePx4) {
     (run, px4)
 }
 
+/// The HIL_GPS messages among those received.
+fn hil_gps(messages: &[MavMessage]) -> Vec<&HIL_GPS_DATA> {
+    messages
+        .iter()
+        .filter_map(|m| {
+            if let MavMessage::HIL_GPS(g) = m {
+                Some(g)
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
 fn no_noise_lockstep() -> ClockOptions {
     ClockOptions {
         speedup: None,
@@ -258,16 +272,7 @@ fn px4_lockstep_over_tcp_gets_the_sensor_stream_it_needs() {
         sq as f64 / secs
     );
     assert!(count(&|m| matches!(m, MavMessage::ODOMETRY(_))) > 100);
-    let gps: Vec<&HIL_GPS_DATA> = others
-        .iter()
-        .filter_map(|m| {
-            if let MavMessage::HIL_GPS(g) = m {
-                Some(g)
-            } else {
-                None
-            }
-        })
-        .collect();
+    let gps: Vec<&HIL_GPS_DATA> = hil_gps(&others);
     assert!((gps.len() as f64 / secs - 5.0).abs() < 0.5);
     assert!(
         gps.iter()
@@ -339,16 +344,7 @@ fn the_magnetometer_matches_the_world_magnetic_model_at_home() {
         "noisy but unbiased accel: {accel_z}"
     );
     // At the surface the GPS has a fix, at home.
-    let fixes: Vec<&HIL_GPS_DATA> = others
-        .iter()
-        .filter_map(|m| {
-            if let MavMessage::HIL_GPS(g) = m {
-                Some(g)
-            } else {
-                None
-            }
-        })
-        .collect();
+    let fixes: Vec<&HIL_GPS_DATA> = hil_gps(&others);
     assert!(
         !fixes.is_empty()
             && fixes
