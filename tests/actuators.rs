@@ -17,7 +17,7 @@ fn t200() -> ThrusterTable {
 #[test]
 fn t200_returns_the_table_exactly_at_every_table_point() {
     let table = t200();
-    let text = std::fs::read_to_string(reference("t200.csv")).unwrap();
+    let text = std::fs::read_to_string(repo().join("params/actuators/t200.csv")).unwrap();
     let mut n = 0;
     for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
         let c: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();

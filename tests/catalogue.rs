@@ -53,7 +53,7 @@ fn actuator_names_are_the_ones_the_issue_names() {
 }
 
 /// ArduSub's AP_Motors6DOF factor table (roll, pitch, yaw, throttle, forward, lateral) per
-/// motor, from ../shared/reference/bluerov2_params.json.
+/// motor, from tests/reference/bluerov2_params.json.
 fn mixer(frame: &str) -> Vec<[f64; 6]> {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(reference("bluerov2_params.json")).unwrap())

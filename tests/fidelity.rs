@@ -1,4 +1,4 @@
-//! The catalogue against Fossen's PythonVehicleSimulator (../shared/reference/pvs_*.csv).
+//! The catalogue against Fossen's PythonVehicleSimulator (tests/reference/pvs_*.csv).
 //!
 //! The reference integrates with semi-implicit Euler at 20 ms; we use RK4 at 1 ms. We take its
 //! parameters and physics and never tune to its outcome; the tolerances are the issue's.

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Times marine-sitl against this machine's floors (../shared/tools, measured in the same run:
+# Times marine-sitl against this machine's floors (tools/floors, measured in the same run:
 # these machines are shared and noisy, so compare ratios, not absolute times).
 #   floor6dof       a hand-written 6-DOF RK4 step with 8 thrusters (lower bound of a step)
 #   udp_echo+probe  the loopback lockstep round trip with an instant answer
 set -euo pipefail
 cd "$(dirname "$0")/.."
-tools=../shared/tools
+tools=tools/floors
 out=$(mktemp -d)
 cargo build --release --quiet
 cc -O2 -march=native "$tools/floor6dof.c" -lm -o "$out/floor6dof"

@@ -11,13 +11,9 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `../shared/reference/<name>` next to the repository.
+/// `tests/reference/<name>`: the reference data the tests compare with (see its README).
 pub fn reference(name: &str) -> PathBuf {
-    repo()
-        .join("..")
-        .join("shared")
-        .join("reference")
-        .join(name)
+    repo().join("tests").join("reference").join(name)
 }
 
 /// Builds a vehicle from TOML text as if it were a file in `params/vehicles/`.
