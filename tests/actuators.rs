@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use marine_sitl::actuators::allocation::allocation_matrix;
-use marine_sitl::actuators::fin::Fin;
+use marine_sitl::actuators::fin::{Fin, Incidence};
 use marine_sitl::actuators::foil::FoilCoefficients;
 use marine_sitl::actuators::thruster_table::ThrusterTable;
 use marine_sitl::actuators::{ActuatorKind, PwmMap};
@@ -145,6 +145,7 @@ fn rudder(coefficients: FoilCoefficients) -> Fin {
         rate_limit: f64::INFINITY,
         time_constant: 0.0,
         coefficients,
+        incidence: Incidence::LocalFlow,
     }
 }
 
@@ -171,6 +172,34 @@ fn fin_lift_is_perpendicular_to_the_flow_and_turns_the_craft() {
     // Zero deflection, straight flow: only the profile drag.
     let f0 = fin.forces(0.0, &v, &Vector3::zeros(), 1000.0);
     assert!(f0.wrench[1].abs() < 1e-12 && f0.wrench[5].abs() < 1e-12);
+}
+
+#[test]
+fn a_deflection_only_fin_is_remus100s_lift_from_the_deflection_alone() {
+    // remus100.py: Y_r = −½ρ·(u² + v²)·A_r·C_L·δ_r, X_r = −½ρ·(u² + v²)·A_r·C_L·δ_r²,
+    // N_r = x_r·Y_r — whatever the sideslip and yaw rate at the tail.
+    let mut fin = rudder(FoilCoefficients::Linear {
+        cl_alpha: 0.5,
+        cd0: 0.0,
+        cd_alpha2: 0.5,
+    });
+    fin.incidence = Incidence::DeflectionOnly;
+    let (rho, delta) = (1026.0, 0.1);
+    let v = Vector3::new(2.0, -0.3, 0.4);
+    let f = fin.forces(delta, &v, &Vector3::new(0.2, -0.1, 0.5), rho);
+    let q = 0.5 * rho * (2.0f64 * 2.0 + 0.3 * 0.3) * 0.02;
+    let y = -q * 0.5 * delta;
+    assert!((f.alpha - delta).abs() < 1e-12, "α = δ");
+    assert!((f.wrench[1] - y).abs() < 1e-9, "Y {} vs {y}", f.wrench[1]);
+    assert!((f.wrench[0] + q * 0.5 * delta * delta).abs() < 1e-9, "X");
+    assert!(f.wrench[2].abs() < 1e-12, "no force along the hinge");
+    let x_r = fin.position.x;
+    assert!((f.wrench[5] - x_r * y).abs() < 1e-9, "N = x_r·Y_r");
+    assert!(f.wrench[3].abs() < 1e-12 && f.wrench[4].abs() < 1e-12);
+    // The local-flow model of the same fin in the same motion sees the tail's sideslip.
+    fin.incidence = Incidence::LocalFlow;
+    let local = fin.forces(delta, &v, &Vector3::new(0.2, -0.1, 0.5), rho);
+    assert!((local.alpha - delta).abs() > 0.1, "α {} ≠ δ", local.alpha);
 }
 
 #[test]

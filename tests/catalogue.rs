@@ -245,3 +245,46 @@ fn skid_steering_boats_turn_the_way_rover_expects() {
         s.state.body.rates_body.z
     );
 }
+
+#[test]
+fn torpedo_auvs_driven_straight_go_straight_and_level() {
+    // Without stern planes or tail fins to balance them, the Munk moments of a slender hull
+    // would turn a straight run into loops; the catalogue's AUVs hold their line.
+    for name in ["auv_2d.toml", "remus100.toml"] {
+        let mut sim = Simulation::new(load(name), 1000);
+        sim.state.body.position_ned.z = 20.0;
+        let prop = sim.vehicle.actuator_index("propeller").unwrap();
+        sim.set_command(prop, 1.0);
+        // Speeding up, the thrust on the axis and the inertia at the CG below it pitch the
+        // hull a little; once at speed it runs level.
+        let (mut transient, mut steady): (f64, f64) = (0.0, 0.0);
+        for k in 0..60 {
+            sim.advance(1_000_000);
+            let e = sim.state.body.euler();
+            let worst = e.roll.abs().max(e.pitch.abs()).max(e.yaw.abs());
+            if k < 30 {
+                transient = transient.max(worst);
+            } else {
+                steady = steady.max(worst);
+            }
+        }
+        let u = sim.state.body.velocity_body.x;
+        println!(
+            "{name}: full ahead at {u:.3} m/s, attitude within {:.2}° while speeding up, {:.4}° after 30 s",
+            transient.to_degrees(),
+            steady.to_degrees()
+        );
+        assert!(u > 1.0, "{name} moves: u = {u}");
+        assert!(
+            transient < 10f64.to_radians(),
+            "{name}: {:.2}°",
+            transient.to_degrees()
+        );
+        // remus100.py's own hull trims about 1° at full speed (its z drifts 0.59 m in 100 s).
+        assert!(
+            steady < 1.5f64.to_radians(),
+            "{name}: attitude off by {:.3}°",
+            steady.to_degrees()
+        );
+    }
+}

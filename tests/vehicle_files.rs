@@ -205,4 +205,21 @@ fn actuator_errors_point_at_their_own_line_and_key() {
         e.contains("lift.file: does not apply to the `linear` lift model"),
         "{e}"
     );
+
+    // A fin's incidence model: one of two names, and only on a fin.
+    let good_fin = fin.replace("cl_alfa = 3.0", "cl_alpha_per_rad = 3.0");
+    let bad_incidence = with_actuator(&format!("{good_fin}\nincidence = \"sideways\""));
+    let e = error_of(&bad_incidence);
+    assert!(
+        e.contains(&format!("line {}", line_of(&bad_incidence, "sideways")))
+            && e.contains("unknown variant `sideways`, expected `local_flow` or `deflection`"),
+        "{e}"
+    );
+    let e = error_of(&with_actuator(&format!(
+        "{thruster}\nincidence = \"deflection\""
+    )));
+    assert!(
+        e.contains("actuators[0] (prop).incidence: does not apply to a `propeller` actuator"),
+        "{e}"
+    );
 }

@@ -1,9 +1,26 @@
-//! A control surface (rudder, fin, stern plane): lift and drag from its section coefficients
-//! in the local flow, which includes the body's rotation (v + ω × r) relative to the water.
+//! A control surface (rudder, fin, stern plane): lift and drag from its section coefficients.
+//!
+//! Two ways to find the angle of attack, chosen per fin in the vehicle file:
+//! - **local flow** (the default, the physically fuller model): the surface sees the water's
+//!   velocity at its own place, v + ω × r, so a turning or pitching hull's sideslip at the tail
+//!   changes the fin's angle of attack, and lift is perpendicular to that flow;
+//! - **deflection only**, as Fossen's REMUS 100 model (`remus100.py`) computes it: α = δ, the
+//!   dynamic pressure from the body's velocity in the fin's plane without the rotation
+//!   (U² = u² + v² for a rudder, u² + w² for a stern plane), lift along the body axis normal to
+//!   the chord at rest and drag along the chord. It ignores the hull's own incidence at the fin,
+//!   which the reference's hydrodynamic derivatives account for elsewhere.
 
 use super::foil::FoilCoefficients;
 use crate::physics::fossen::wrench_at;
 use nalgebra::{Unit, Vector3, Vector6};
+
+/// How a fin's angle of attack and dynamic pressure are found (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Incidence {
+    #[default]
+    LocalFlow,
+    DeflectionOnly,
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fin {
@@ -19,6 +36,7 @@ pub struct Fin {
     pub rate_limit: f64,
     pub time_constant: f64,
     pub coefficients: FoilCoefficients,
+    pub incidence: Incidence,
 }
 
 /// Lift, drag and angle of attack of one evaluation (for logs and tests).
@@ -49,8 +67,11 @@ impl Fin {
     ) -> FinForces {
         let s = self.hinge_axis.as_ref();
         // Velocity of the surface through the water, without its spanwise part.
-        let v_local = v_r + omega.cross(&self.position);
-        let v_plane = v_local - s * s.dot(&v_local);
+        let v_surface = match self.incidence {
+            Incidence::LocalFlow => v_r + omega.cross(&self.position),
+            Incidence::DeflectionOnly => *v_r,
+        };
+        let v_plane = v_surface - s * s.dot(&v_surface);
         let speed_sq = v_plane.norm_squared();
         if speed_sq < 1e-12 {
             return FinForces {
@@ -60,8 +81,12 @@ impl Fin {
                 drag: 0.0,
             };
         }
-        // The water comes at the surface from the direction it moves in.
-        let towards_flow = v_plane / speed_sq.sqrt();
+        // The water comes at the surface from the direction it moves in; in the
+        // deflection-only model, always along the chord at rest.
+        let towards_flow = match self.incidence {
+            Incidence::LocalFlow => v_plane / speed_sq.sqrt(),
+            Incidence::DeflectionOnly => *self.chord.as_ref(),
+        };
         let chord = self.chord_at(delta);
         let alpha = s
             .dot(&towards_flow.cross(&chord))

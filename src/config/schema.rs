@@ -335,6 +335,7 @@ pub struct ActuatorSection {
     pub max_deflection_deg: Option<f64>,
     pub rate_limit_deg_s: Option<f64>,
     pub lift: Option<LiftSection>,
+    pub incidence: Option<FinIncidence>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -392,6 +393,7 @@ impl ActuatorSection {
         add("max_deflection_deg", self.max_deflection_deg.is_some());
         add("rate_limit_deg_s", self.rate_limit_deg_s.is_some());
         add("lift", self.lift.is_some());
+        add("incidence", self.incidence.is_some());
         keys
     }
 
@@ -416,7 +418,8 @@ impl ActuatorSection {
             "torque_reaction_factor",
             "direction",
         ];
-        const FIN: [&str; 7] = [
+        const FIN: [&str; 8] = [
+            "incidence",
             "hinge_axis",
             "chord_direction",
             "area_m2",
@@ -511,6 +514,7 @@ impl ActuatorSection {
                     rate_limit_deg_s: self.rate_limit_deg_s,
                     time_constant_s,
                     lift,
+                    incidence: self.incidence.unwrap_or_default(),
                     pwm,
                 })
             }
@@ -601,7 +605,21 @@ pub struct FinSection {
     /// First-order lag of the deflection (s).
     pub time_constant_s: f64,
     pub lift: LiftModelSection,
+    /// How the angle of attack is found: `local_flow` (default) or `deflection`.
+    pub incidence: FinIncidence,
     pub pwm: PwmSection,
+}
+
+/// `incidence = "local_flow"`: the angle between the chord and the water's velocity at the
+/// fin, v + ω × r (the physically fuller model, the default). `incidence = "deflection"`:
+/// α = δ with U² from the body's velocity in the fin's plane, as Fossen's REMUS 100 model
+/// (`remus100.py`) computes fin lift — for files that reproduce that model.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FinIncidence {
+    #[default]
+    LocalFlow,
+    Deflection,
 }
 
 fn default_chord() -> [f64; 3] {

@@ -2,7 +2,7 @@
 
 use super::schema::*;
 use super::ConfigError;
-use crate::actuators::fin::Fin;
+use crate::actuators::fin::{Fin, Incidence};
 use crate::actuators::foil::FoilCoefficients;
 use crate::actuators::propeller::{Propeller, PropellerThrust};
 use crate::actuators::thruster_table::ThrusterTable;
@@ -718,6 +718,10 @@ fn build_fin(c: &Checker, key: &str, f: &FinSection) -> Result<Fin, ConfigError>
         },
         time_constant: c.non_negative(&format!("{key}.time_constant_s"), f.time_constant_s)?,
         coefficients,
+        incidence: match f.incidence {
+            FinIncidence::LocalFlow => Incidence::LocalFlow,
+            FinIncidence::Deflection => Incidence::DeflectionOnly,
+        },
     })
 }
 
