@@ -13,6 +13,7 @@ pub mod output;
 pub mod physics;
 pub mod sensors;
 pub mod sim;
+pub mod start;
 pub mod vehicle;
 
 pub use sim::Simulation;

@@ -1,14 +1,16 @@
 //! A vehicle ready to simulate: its body, its actuators, its environment and how the links
 //! address it, all built from one vehicle file.
 
-use crate::actuators::{Actuator, Battery, FlowContext, PerActuator, PwmMap, MAX_ACTUATORS};
+use crate::actuators::{
+    immersion, Actuator, Battery, FlowContext, PerActuator, PwmMap, MAX_ACTUATORS,
+};
 use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::GeoPoint;
 use crate::math::{quat_derivative, quat_to_matrix};
 use crate::physics::integrator::Integrable;
 use crate::physics::marine::MarineEval;
 use crate::physics::wheeled::{Joints, WheeledRobot, MAX_JOINTS};
-use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody};
+use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody, Restoring};
 use nalgebra::{Vector3, Vector6};
 
 /// One servo channel → one actuator, with the PWM mapping the link uses for it.
@@ -162,7 +164,9 @@ impl Vehicle {
         }
     }
 
-    /// Sum of the actuators' generalised forces at a state.
+    /// Sum of the actuators' generalised forces at a state. A submerged vehicle's actuators
+    /// lose their force as they leave the water ([`immersion`]); a surface craft's stay at
+    /// their draft.
     pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, voltage: f64) -> Vector6<f64> {
         let r = quat_to_matrix(&s.body.attitude);
         let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
@@ -172,9 +176,14 @@ impl Vehicle {
             water_density: self.environment.water_density,
             voltage,
         };
+        let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
         let mut tau = Vector6::zeros();
         for (a, x) in self.actuators.iter().zip(s.actuators.iter()) {
-            tau += a.wrench(*x, &ctx);
+            let wrench = a.wrench(*x, &ctx);
+            tau += match a.position() {
+                Some(p) if can_breach => wrench * immersion(s.body.position_ned.z + (r * p).z),
+                _ => wrench,
+            };
         }
         tau
     }

@@ -86,11 +86,14 @@ fn ardusub_pwm(table: &[[f64; 6]], input: [f64; 6]) -> Vec<f64> {
         .collect()
 }
 
-/// Runs a vehicle for `secs` with these motor PWMs through its ArduPilot channel map and
-/// returns the body velocity and rates at the end.
+/// Runs a vehicle for `secs` with these motor PWMs through its ArduPilot channel map, from
+/// rest at 3 m depth if it is a submerged one, and returns the simulation at the end.
 fn respond(vehicle: &str, pwm: &[f64], secs: f64) -> Simulation {
-    let mut sim = Simulation::new(load(vehicle), 1000);
-    sim.state.body.position_ned.z = 3.0;
+    let mut v = load(vehicle);
+    if v.kind == marine_sitl::config::schema::VehicleKind::Submerged {
+        v.place(&"0,0,3".parse().unwrap()).unwrap();
+    }
+    let mut sim = Simulation::new(v, 1000);
     let chans = sim.vehicle.ardupilot_channels.clone();
     for c in &chans {
         sim.set_command(c.actuator, c.pwm.to_command(pwm[c.channel - 1]));
@@ -199,19 +202,15 @@ fn ardusub_vectored_6dof_mixing_moves_the_heavy_as_asked() {
 }
 
 #[test]
-fn positively_buoyant_bluerov2_floats_up_to_the_surface() {
+fn positively_buoyant_bluerov2_released_at_depth_floats_up_to_its_rest() {
     let table = mixer("VECTORED (BlueROV2 standard, 6)");
     let s = respond("bluerov2.toml", &ardusub_pwm(&table, [0.0; 6]), 60.0);
     let z = s.state.body.position_ned.z;
-    // W/B = 0.983: all but 1.7 % of the 0.254 m frame under water, its top just out.
-    let v = &s.vehicle;
-    let frac =
-        v.marine().unwrap().weight(&v.environment) / v.marine().unwrap().buoyancy(&v.environment);
+    let awash = load("bluerov2.toml").initial.position_ned.z;
     assert!(
-        (z - 0.254 * (frac - 0.5)).abs() < 1e-3,
-        "floats awash: CO at {z} m"
+        (z - awash).abs() < 1e-3,
+        "floats awash: CO at {z} m, rest at {awash} m"
     );
-    assert!(z - 0.127 < 0.0, "its top is out of the water");
     assert!(
         s.state.body.velocity_body.norm() < 1e-2,
         "at rest: {:?}",
@@ -251,8 +250,9 @@ fn torpedo_auvs_driven_straight_go_straight_and_level() {
     // Without stern planes or tail fins to balance them, the Munk moments of a slender hull
     // would turn a straight run into loops; the catalogue's AUVs hold their line.
     for name in ["auv_2d.toml", "remus100.toml"] {
-        let mut sim = Simulation::new(load(name), 1000);
-        sim.state.body.position_ned.z = 20.0;
+        let mut v = load(name);
+        v.place(&"0,0,20".parse().unwrap()).unwrap();
+        let mut sim = Simulation::new(v, 1000);
         let prop = sim.vehicle.actuator_index("propeller").unwrap();
         sim.set_command(prop, 1.0);
         // Speeding up, the thrust on the axis and the inertia at the CG below it pitch the
@@ -287,4 +287,124 @@ fn torpedo_auvs_driven_straight_go_straight_and_level() {
             steady.to_degrees()
         );
     }
+}
+
+/// Largest |roll| and |pitch| over a run, and their means over its last 5 s.
+struct AttitudeRecord {
+    max_roll: f64,
+    max_pitch: f64,
+    steady_roll: f64,
+    steady_pitch: f64,
+}
+
+/// Drives an ROV open loop from rest at 5 m with ArduSub's motor outputs for one pilot input.
+fn fly(vehicle: &str, frame: &str, input: [f64; 6], secs: f64) -> (AttitudeRecord, Simulation) {
+    let pwm = ardusub_pwm(&mixer(frame), input);
+    let mut v = load(vehicle);
+    v.place(&"0,0,5".parse().unwrap()).unwrap();
+    let mut sim = Simulation::new(v, 1000);
+    for c in sim.vehicle.ardupilot_channels.clone() {
+        sim.set_command(c.actuator, c.pwm.to_command(pwm[c.channel - 1]));
+    }
+    let mut rec = AttitudeRecord {
+        max_roll: 0.0,
+        max_pitch: 0.0,
+        steady_roll: 0.0,
+        steady_pitch: 0.0,
+    };
+    let steps = (secs * 100.0) as usize;
+    let mut n_steady = 0;
+    for k in 0..steps {
+        sim.advance(10_000);
+        let e = sim.state.body.euler();
+        rec.max_roll = rec.max_roll.max(e.roll.abs());
+        rec.max_pitch = rec.max_pitch.max(e.pitch.abs());
+        if k >= steps - 500 {
+            rec.steady_roll += e.roll;
+            rec.steady_pitch += e.pitch;
+            n_steady += 1;
+        }
+    }
+    rec.steady_roll /= n_steady as f64;
+    rec.steady_pitch /= n_steady as f64;
+    (rec, sim)
+}
+
+#[test]
+fn rovs_fly_level_under_every_single_axis_full_command() {
+    // Real BlueROV2s drive level. Open loop from rest at 5 m, each full pilot input through
+    // ArduSub's own mixing: no roll or pitch beyond 15°, and at full forward and full lateral
+    // thrust a steady pitch under 10°.
+    let inputs: [(&str, [f64; 6]); 10] = [
+        ("forward", [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]),
+        ("reverse", [0.0, 0.0, 0.0, 0.0, -1.0, 0.0]),
+        ("right", [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        ("left", [0.0, 0.0, 0.0, 0.0, 0.0, -1.0]),
+        ("up", [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]),
+        ("down", [0.0, 0.0, 0.0, -1.0, 0.0, 0.0]),
+        ("yaw right", [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+        ("yaw left", [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]),
+        ("forward + right", [0.0, 0.0, 0.0, 0.0, 1.0, 1.0]),
+        ("forward + down", [0.0, 0.0, 0.0, -1.0, 1.0, 0.0]),
+    ];
+    for (vehicle, frame) in [
+        ("bluerov2.toml", "VECTORED (BlueROV2 standard, 6)"),
+        ("bluerov2_heavy.toml", "VECTORED_6DOF (BlueROV2 Heavy, 8)"),
+    ] {
+        for (what, input) in inputs {
+            let (rec, sim) = fly(vehicle, frame, input, 20.0);
+            let v = sim.state.body.velocity_body;
+            println!(
+                "{vehicle} {what:<16} max roll {:5.2}° pitch {:5.2}°, steady roll {:+5.2}° pitch {:+5.2}°, u {:+.2} v {:+.2} w {:+.2} m/s, depth {:.2} m",
+                rec.max_roll.to_degrees(),
+                rec.max_pitch.to_degrees(),
+                rec.steady_roll.to_degrees(),
+                rec.steady_pitch.to_degrees(),
+                v.x,
+                v.y,
+                v.z,
+                sim.state.body.position_ned.z
+            );
+            assert!(
+                rec.max_roll < 15f64.to_radians() && rec.max_pitch < 15f64.to_radians(),
+                "{vehicle} {what}: roll {:.1}°, pitch {:.1}°",
+                rec.max_roll.to_degrees(),
+                rec.max_pitch.to_degrees()
+            );
+            if matches!(what, "forward" | "reverse" | "right" | "left") {
+                assert!(
+                    rec.steady_pitch.abs() < 10f64.to_radians(),
+                    "{vehicle} {what}: steady pitch {:.1}°",
+                    rec.steady_pitch.to_degrees()
+                );
+            }
+        }
+        // And it really moved: full forward is over half a metre a second.
+        let (_, sim) = fly(vehicle, frame, inputs[0].1, 20.0);
+        assert!(sim.state.body.velocity_body.x > 0.5, "{vehicle} forward");
+    }
+}
+
+#[test]
+fn an_rov_pushing_up_at_the_surface_stays_in_the_water() {
+    // Its thrusters lose their grip as they leave the water: full up thrust holds the Heavy
+    // at the surface instead of lifting it into the air.
+    let (_, sim) = fly(
+        "bluerov2_heavy.toml",
+        "VECTORED_6DOF (BlueROV2 Heavy, 8)",
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        30.0,
+    );
+    let b = sim.state.body;
+    let top = b.position_ned.z - 0.127;
+    println!(
+        "heavy at full up thrust: CO at {:.3} m, frame top at {top:.3} m",
+        b.position_ned.z
+    );
+    assert!(
+        b.position_ned.z > 0.0,
+        "CO under water: {}",
+        b.position_ned.z
+    );
+    assert!(b.velocity_body.norm() < 0.01, "and at rest there");
 }

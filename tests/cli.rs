@@ -108,6 +108,31 @@ fn bad_arguments_say_what_is_wrong() {
         "mavlink:tcp:1:2",
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown transport `tcp`"));
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/bluerov2.toml",
+        "--duration",
+        "1",
+        "--start",
+        "0,0,-1",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(
+            "--start 0,0,-1: the start puts the vehicle in the air (D = -1 m): a submerged vehicle starts at or below the surface (D ≥ 0)"
+        ),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = marine_sitl(&[
+        "run",
+        "params/vehicles/otter.toml",
+        "--start",
+        "0,0,3",
+        "--exit-after",
+        "0.1",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("give D = 0, not 3"));
     let o = marine_sitl(&["check", "params/vehicles/nope.toml"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("params/vehicles/nope.toml: cannot read"));
 }
@@ -129,9 +154,41 @@ fn check_reports_every_catalogue_file() {
             && s.contains("PX4 HIL_ACTUATOR_CONTROLS (airframe 1022)"),
         "{s}"
     );
+    // The static equilibrium: where each kind of craft rests.
+    let o = marine_sitl(&["check", "params/vehicles/bluerov2.toml"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains(
+            "floats awash (net buoyancy +1.9816 N): CO 0.1826 m deep, 98.3 % of the hull submerged"
+        ) && s.contains("trim +0.000° (level), heel +0.000° (upright)"),
+        "{s}"
+    );
+    let o = marine_sitl(&["check", "params/vehicles/remus100.toml"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("neutral: rests at any depth"), "{s}");
+    let o = marine_sitl(&["check", "params/vehicles/otter.toml"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("floats at its draft: CO 0.0000 m below"), "{s}");
     let o = marine_sitl(&["--help"]);
     let s = String::from_utf8_lossy(&o.stdout);
     for cmd in ["simulate", "run", "check", "bench"] {
         assert!(s.contains(cmd), "{s}");
     }
+}
+
+#[test]
+fn simulate_starts_where_start_says() {
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/remus100.toml",
+        "--duration",
+        "10",
+        "--start",
+        "5,-3,20,90",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    // Neutral and level at 20 m, it stays where it was put.
+    assert!(s.contains("x 5.000  y -3.000  z 20.000 m (NED)"), "{s}");
+    assert!(s.contains("yaw 90.00°"), "{s}");
 }

@@ -5,12 +5,12 @@
 
 mod common;
 use common::*;
-use marine_sitl::Simulation;
+use marine_sitl::{Simulation, Vehicle};
 
 /// Runs a vehicle with per-actuator commands as a function of time; returns (t, x, y, u)
 /// sampled every 20 ms, as the reference rows are.
-fn run(vehicle: &str, duration_s: f64, commands: impl Fn(f64) -> Vec<f64>) -> Vec<[f64; 4]> {
-    let mut sim = Simulation::new(load(vehicle), 1000);
+fn run(vehicle: Vehicle, duration_s: f64, commands: impl Fn(f64) -> Vec<f64>) -> Vec<[f64; 4]> {
+    let mut sim = Simulation::new(vehicle, 1000);
     let mut out = Vec::new();
     let end = (duration_s * 1e6) as u64;
     while sim.time_us <= end {
@@ -34,17 +34,30 @@ fn n_max(vehicle: &str) -> f64 {
     }
 }
 
+/// otter.py's Otter: the catalogue's with the reference's two quirks put back (see
+/// otter.toml): the payload's weight counted a second time on top of hydrostatics linearised
+/// about the equilibrium that already carries it, and the heave restoring force along the
+/// body's z axis, so that on the trimmed hull part of that weight pushes the craft forward.
+fn reference_otter() -> Vehicle {
+    let text = std::fs::read_to_string(repo().join("params/vehicles/otter.toml")).unwrap();
+    let text = text.replace(
+        "[hydrostatics]\n",
+        "[hydrostatics]\nheave_force = \"body_axis\"\n",
+    ) + "\n[[hydrostatics.unbalanced_weights]]\nmass_kg = 25.0\nposition_m = [0.05, 0.0, -0.35]\n";
+    vehicle_from_str(&text)
+}
+
 #[test]
 fn otter_at_100_rad_s_matches_the_reference() {
     let reference = RefTrajectory::read(&reference("pvs_otter_n100_100.csv"));
     let c = 100.0 / n_max("otter.toml");
-    let ours = run("otter.toml", 100.0, |_| vec![c, c]);
+    let ours = run(reference_otter(), 100.0, |_| vec![c, c]);
     let last = ours.last().unwrap();
     assert!((last[0] - 100.0).abs() < 1e-9);
     let (u_ref, x_ref) = (reference.at("u", 100.0), reference.at("x", 100.0));
     let (du, dx) = ((last[3] - u_ref) / u_ref, (last[1] - x_ref) / x_ref);
     println!(
-        "otter n=100: u {:.4} (ref {u_ref:.4}, {:+.3}%), x {:.3} (ref {x_ref:.3}, {:+.3}%)",
+        "otter (with the reference's payload quirks) n=100: u {:.4} (ref {u_ref:.4}, {:+.3}%), x {:.3} (ref {x_ref:.3}, {:+.3}%)",
         last[3],
         du * 100.0,
         last[1],
@@ -55,12 +68,41 @@ fn otter_at_100_rad_s_matches_the_reference() {
 }
 
 #[test]
+fn the_catalogue_otter_differs_from_the_reference_by_its_payload_push_alone() {
+    // Without the reference's double-counted payload, nothing but thrust and surge damping
+    // acts along x at a steady straight run: u = 2·k·n²/X_u exactly.
+    let straight = RefTrajectory::read(&reference("pvs_otter_n100_100.csv"));
+    let n = 100.0;
+    let c = n / n_max("otter.toml");
+    let ours = run(load("otter.toml"), 100.0, |_| vec![c, c]);
+    let u = ours.last().unwrap()[3];
+    let v = load("otter.toml");
+    let x_u = v.marine().unwrap().damping.linear[(0, 0)];
+    let analytic = 2.0 * 0.01108 * n * n / x_u;
+    let u_ref = straight.at("u", 100.0);
+    println!(
+        "catalogue otter n=100: u {u:.4} (T/X_u {analytic:.4}; reference {u_ref:.4}, {:+.2}%)",
+        100.0 * (u - u_ref) / u_ref
+    );
+    assert!(
+        (u - analytic).abs() / analytic < 1e-4,
+        "u {u} vs {analytic}"
+    );
+    // And the reference's own creep at rest is what its quirks make: x(30 s) = 2.378 m.
+    let creep = run(reference_otter(), 30.0, |_| vec![0.0, 0.0]);
+    let x30 = creep.last().unwrap()[1];
+    let x30_ref = RefTrajectory::read(&reference("pvs_otter_stepInput.csv")).at("x", 30.0);
+    println!("reference otter at rest: x(30 s) {x30:.3} m (reference {x30_ref:.3} m)");
+    assert!((x30 - x30_ref).abs() < 0.02 * x30_ref, "{x30} vs {x30_ref}");
+}
+
+#[test]
 fn otter_step_input_follows_the_reference_path() {
     let reference = RefTrajectory::read(&reference("pvs_otter_stepInput.csv"));
     let n = n_max("otter.toml");
     // Reference: n = [80, 120] rad/s for 30 < t < 100 s (its first step with thrust is at
     // t = 30.02 s), else 0; 120 rad/s is beyond n_max and saturates.
-    let ours = run("otter.toml", 200.0, |t| {
+    let ours = run(reference_otter(), 200.0, |t| {
         if (30.02..100.0).contains(&t) {
             vec![80.0 / n, 120.0 / n]
         } else {
@@ -96,7 +138,7 @@ fn otter_step_input_follows_the_reference_path() {
 #[test]
 fn remus100_straight_at_1525_rpm_matches_the_reference() {
     let reference = RefTrajectory::read(&reference("pvs_remus100_straight_1525rpm.csv"));
-    let ours = run("remus100.toml", 100.0, |_| vec![1.0, 0.0, 0.0]);
+    let ours = run(load("remus100.toml"), 100.0, |_| vec![1.0, 0.0, 0.0]);
     let last = ours.last().unwrap();
     let (u_ref, x_ref) = (reference.at("u", 100.0), reference.at("x", 100.0));
     let (du, dx) = ((last[3] - u_ref) / u_ref, (last[1] - x_ref) / x_ref);

@@ -143,6 +143,16 @@ impl Actuator {
         }
     }
 
+    /// Where the actuator acts on the body (m, FRD from CO); none for a command input.
+    pub fn position(&self) -> Option<&Vector3<f64>> {
+        match &self.kind {
+            ActuatorKind::TableThruster(t) => Some(&t.position),
+            ActuatorKind::Propeller(p) => Some(&p.position),
+            ActuatorKind::Fin(f) => Some(&f.position),
+            ActuatorKind::Input => None,
+        }
+    }
+
     /// Human-readable kind for `check`.
     pub fn kind_name(&self) -> &'static str {
         match &self.kind {
@@ -152,6 +162,17 @@ impl Actuator {
             ActuatorKind::Input => "command input",
         }
     }
+}
+
+/// Depth over which an actuator leaving the water loses its force (m): thrust and lift fall
+/// linearly from full at `IMMERSION_BAND_M`/2 below the surface to none at as much above it,
+/// the size of a T200's duct. A thruster in the air ventilates and pushes nothing, so an ROV at
+/// the surface cannot lift itself out of the water.
+pub const IMMERSION_BAND_M: f64 = 0.1;
+
+/// The fraction of its force an actuator gives at NED depth `z` (0 in the air, 1 under water).
+pub fn immersion(z: f64) -> f64 {
+    (0.5 + z / IMMERSION_BAND_M).clamp(0.0, 1.0)
 }
 
 /// A battery whose terminal voltage sags with the current the thrusters draw.

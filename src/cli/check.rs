@@ -4,6 +4,8 @@ use super::CliError;
 use crate::actuators::allocation::allocation_matrix;
 use crate::config::load_vehicle;
 use crate::config::schema::VehicleKind;
+use crate::math::quat_to_matrix;
+use crate::physics::equilibrium::{buoyancy, rest_state, Buoyancy, PartialPose};
 use crate::physics::wheeled::{WheeledKind, WheeledRobot};
 use crate::physics::{MarineBody, Restoring};
 use crate::vehicle::Dynamics;
@@ -157,6 +159,8 @@ fn marine_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
     let _ = writeln!(o, "total mass matrix M = M_RB + M_A");
     matrix6(o, &b.m_total);
 
+    equilibrium_report(o, v, b);
+
     let (k_heave, k_roll, k_pitch) = restoring_stiffness(v, b);
     let _ = writeln!(o, "\nnatural periods (undamped, about the equilibrium)");
     let fmt = |mass: f64, k: Option<f64>, what: &str| match k.and_then(|k| natural_period(mass, k))
@@ -224,6 +228,97 @@ fn marine_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
             let _ = writeln!(o, "    F{} = {}", k + 1, c.label);
         }
     }
+}
+
+/// Where the vehicle rests with no commands (what it starts at unless told otherwise), and
+/// where it does start.
+fn equilibrium_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
+    let env = &v.environment;
+    let _ = writeln!(o, "\nstatic equilibrium (at rest, no commands)");
+    let pose = PartialPose {
+        north: 0.0,
+        east: 0.0,
+        depth: None,
+        roll: None,
+        pitch: None,
+        yaw: 0.0,
+    };
+    let rest = match rest_state(b, env, &pose) {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = writeln!(o, "  none: {e}");
+            return;
+        }
+    };
+    // Degrees for display, without a "−0.000" for what is zero to rounding.
+    let deg = |x: f64| if x.abs() < 1e-9 { 0.0 } else { x.to_degrees() };
+    let e = rest.euler();
+    let z = rest.position_ned.z;
+    let r = quat_to_matrix(&rest.attitude);
+    let frac = b.submerged_fraction(z + (r * b.r_b).z);
+    match buoyancy(b, env) {
+        Buoyancy::Surface => {
+            let _ = writeln!(
+                o,
+                "  floats at its draft: CO {:.4} m {} the waterline of its restoring model",
+                z.abs(),
+                if z >= 0.0 { "below" } else { "above" }
+            );
+        }
+        Buoyancy::Floats { net_n } => {
+            let _ = writeln!(
+                o,
+                "  floats awash (net buoyancy {net_n:+.4} N): CO {z:.4} m deep, {:.1} % of the hull submerged",
+                100.0 * frac
+            );
+        }
+        Buoyancy::Neutral => {
+            let _ = writeln!(
+                o,
+                "  neutral: rests at any depth once fully submerged (shallowest: CO {z:.4} m deep, the hull's top at the surface)"
+            );
+        }
+        Buoyancy::Sinks { net_n } => {
+            let _ = writeln!(
+                o,
+                "  sinks (net buoyancy {net_n:+.4} N): no rest in the water column; it settles on the seafloor at {} m",
+                env.seafloor_depth
+            );
+        }
+    }
+    let _ = writeln!(
+        o,
+        "  trim {:+.3}° ({}), heel {:+.3}° ({})",
+        deg(e.pitch),
+        match deg(e.pitch) {
+            p if p > 0.0 => "bow up",
+            p if p < 0.0 => "bow down",
+            _ => "level",
+        },
+        deg(e.roll),
+        match deg(e.roll) {
+            r if r > 0.0 => "to starboard",
+            r if r < 0.0 => "to port",
+            _ => "upright",
+        }
+    );
+    let s = &v.initial;
+    let ie = s.euler();
+    let _ = writeln!(
+        o,
+        "  starts at N {:.3}  E {:.3}  D {:.4} m, roll {:+.3}° pitch {:+.3}° yaw {:+.3}°{}",
+        s.position_ned.x,
+        s.position_ned.y,
+        s.position_ned.z,
+        deg(ie.roll),
+        deg(ie.pitch),
+        deg(ie.yaw),
+        if s.velocity_body.norm() + s.rates_body.norm() > 0.0 {
+            ", moving (from [initial])"
+        } else {
+            ""
+        }
+    );
 }
 
 fn links_report(o: &mut String, v: &Vehicle) {

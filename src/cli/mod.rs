@@ -56,6 +56,18 @@ pub enum CliError {
     },
 }
 
+/// Loads a vehicle file and, with `--start N,E,D[,YAW_DEG]`, places the vehicle there.
+fn load_placed(path: &std::path::Path, start: Option<&str>) -> Result<crate::Vehicle, CliError> {
+    let mut vehicle = crate::config::load_vehicle(path)?;
+    if let Some(text) = start {
+        let start: crate::start::Start = text.parse().map_err(CliError::Usage)?;
+        vehicle
+            .place(&start)
+            .map_err(|e| CliError::Usage(format!("--start {text}: {e}")))?;
+    }
+    Ok(vehicle)
+}
+
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(args),

@@ -2,7 +2,6 @@
 
 use super::status::StatusLine;
 use super::CliError;
-use crate::config::load_vehicle;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
@@ -21,6 +20,11 @@ pub struct RunArgs {
     /// `mavlink:udpout:HOST:PORT`, `mavlink:serial:DEVICE:BAUD` (HITL).
     #[arg(long, default_value = "ardupilot")]
     pub link: String,
+    /// Start the vehicle at N,E,D metres from home (NED), heading YAW_DEG (default the
+    /// file's), at rest: a boat at its draft and trim (D = 0), a submerged body at the
+    /// attitude its weight and buoyancy give it, a rover on the ground (D = 0).
+    #[arg(long, value_name = "N,E,D[,YAW_DEG]", allow_hyphen_values = true)]
+    pub start: Option<String>,
     /// UDP port to bind (default 9002 + 10·instance).
     #[arg(long)]
     pub port: Option<u16>,
@@ -135,7 +139,7 @@ impl RunOutputs {
 
 /// Loads the vehicle and prepares the simulation and outputs every link uses.
 pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
-    let vehicle = load_vehicle(&args.vehicle)?;
+    let vehicle = super::load_placed(&args.vehicle, args.start.as_deref())?;
     let sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
     let outputs = RunOutputs::new(args, &sim)?;
     Ok((sim, outputs))

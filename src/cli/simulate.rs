@@ -1,7 +1,6 @@
 //! `marine-sitl simulate`: open loop, as fast as possible.
 
 use super::CliError;
-use crate::config::load_vehicle;
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
 use clap::Args;
@@ -34,6 +33,11 @@ pub struct SimulateArgs {
     /// Constant external moment in body axes (N·m).
     #[arg(long, value_name = "MX,MY,MZ", allow_hyphen_values = true)]
     pub torque: Option<String>,
+    /// Start the vehicle at N,E,D metres from home (NED), heading YAW_DEG (default the
+    /// file's), at rest: a boat at its draft and trim (D = 0), a submerged body at the
+    /// attitude its weight and buoyancy give it, a rover on the ground (D = 0).
+    #[arg(long, value_name = "N,E,D[,YAW_DEG]", allow_hyphen_values = true)]
+    pub start: Option<String>,
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -140,7 +144,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
-    let vehicle = load_vehicle(&args.vehicle)?;
+    let vehicle = super::load_placed(&args.vehicle, args.start.as_deref())?;
     let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
     let windows = args
         .set

@@ -237,9 +237,24 @@ pub struct HydrostaticsSection {
     #[serde(default)]
     pub center_of_flotation_m: [f64; 2],
     /// Weights whose gravity acts on top of the hydrostatic equilibrium (a payload added to a
-    /// hull trimmed without it).
+    /// hull trimmed without it): the craft sinks and trims until the restoring force carries
+    /// them.
     #[serde(default)]
     pub unbalanced_weights: Vec<PointWeightSection>,
+    /// `vertical` (default): the heave restoring force is buoyancy, vertical whatever the trim.
+    /// `body_axis`: along the body's z axis, as Fossen's otter.py applies G·η — on a trimmed
+    /// hull the horizontal part of an unbalanced weight is then left uncompensated and the
+    /// craft creeps. Only for reproducing that model.
+    #[serde(default)]
+    pub heave_force: HeaveForceName,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeaveForceName {
+    #[default]
+    Vertical,
+    BodyAxis,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -249,14 +264,16 @@ pub struct PointWeightSection {
     pub position_m: [f64; 3],
 }
 
+/// The initial state. Position and attitude are optional: what is not given is found at rest
+/// (a boat at its draft and trim, a buoyant ROV awash, a submerged body at the attitude its
+/// weight and buoyancy give it).
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSection {
-    #[serde(default)]
-    pub position_ned_m: [f64; 3],
+    /// Position of CO, NED from home (m).
+    pub position_ned_m: Option<[f64; 3]>,
     /// Roll, pitch, yaw (degrees).
-    #[serde(default)]
-    pub euler_deg: [f64; 3],
+    pub euler_deg: Option<[f64; 3]>,
     #[serde(default)]
     pub velocity_body_m_s: [f64; 3],
     #[serde(default)]

@@ -7,12 +7,13 @@ use crate::actuators::foil::FoilCoefficients;
 use crate::actuators::propeller::{Propeller, PropellerThrust};
 use crate::actuators::thruster_table::ThrusterTable;
 use crate::actuators::{Actuator, ActuatorKind, Battery, PwmMap, TableThruster, MAX_ACTUATORS};
-use crate::math::{unit_quat_of, Euler, GeoPoint};
+use crate::math::{Euler, GeoPoint};
 use crate::physics::fossen::hmtrx;
 use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag, StripRule};
 use crate::physics::marine::SeafloorContact;
 use crate::physics::wheeled::{JointDynamics, WheeledKind, WheeledRobot};
-use crate::physics::{BodyState, Environment, MarineBody, Restoring};
+use crate::physics::{BodyState, Environment, HeaveForce, MarineBody, Restoring};
+use crate::start::{initial_from_file, FilePose, StartError};
 use crate::vehicle::{ChannelMap, ControlMap, Dynamics, Vehicle};
 use nalgebra::{Matrix3, Matrix6, Unit, Vector3, Vector6};
 use std::collections::HashMap;
@@ -233,28 +234,44 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     };
 
     let init = &file.initial;
-    let e = init.euler_deg;
-    let mut position = c.vec3("initial.position_ned_m", init.position_ned_m)?;
-    if let Dynamics::Wheeled(robot) = &dynamics {
-        // On flat ground, level, with the body origin at its height above the ground.
-        if e[0] != 0.0 || e[1] != 0.0 {
-            return Err(c.invalid(
-                "initial.euler_deg",
-                "a ground robot starts level: roll and pitch must be 0",
-            ));
+    let euler = match init.euler_deg {
+        None => None,
+        Some(e) => {
+            for x in e {
+                c.finite("initial.euler_deg", x)?;
+            }
+            if matches!(dynamics, Dynamics::Wheeled(_)) && (e[0] != 0.0 || e[1] != 0.0) {
+                return Err(c.invalid(
+                    "initial.euler_deg",
+                    "a ground robot starts level: roll and pitch must be 0",
+                ));
+            }
+            Some(Euler {
+                roll: e[0].to_radians(),
+                pitch: e[1].to_radians(),
+                yaw: e[2].to_radians(),
+            })
         }
-        position.z = -robot.height;
-    }
+    };
+    let position_ned = match init.position_ned_m {
+        None => None,
+        Some(p) => Some(c.vec3("initial.position_ned_m", p)?),
+    };
+    let pose = FilePose {
+        position_ned,
+        euler,
+    };
+    let at_rest = initial_from_file(&dynamics, &environment, &pose).map_err(|e| {
+        let key = match e {
+            StartError::Equilibrium(_) => "body (cg_m, cb_m, weights)",
+            _ => "initial.position_ned_m",
+        };
+        c.invalid(key, e.to_string())
+    })?;
     let initial = BodyState {
-        position_ned: position,
-        attitude: *unit_quat_of(Euler {
-            roll: c.finite("initial.euler_deg", e[0])?.to_radians(),
-            pitch: c.finite("initial.euler_deg", e[1])?.to_radians(),
-            yaw: c.finite("initial.euler_deg", e[2])?.to_radians(),
-        })
-        .quaternion(),
         velocity_body: c.vec3("initial.velocity_body_m_s", init.velocity_body_m_s)?,
         rates_body: c.vec3("initial.rates_body_rad_s", init.rates_body_rad_s)?,
+        ..at_rest
     };
 
     Ok(Vehicle {
@@ -413,6 +430,10 @@ fn build_body(
             Restoring::Surface {
                 g_matrix,
                 unbalanced_weights: unbalanced,
+                heave: match hs.heave_force {
+                    HeaveForceName::Vertical => HeaveForce::Vertical,
+                    HeaveForceName::BodyAxis => HeaveForce::BodyAxis,
+                },
             }
         }
     };

@@ -27,7 +27,21 @@ pub enum Restoring {
     Surface {
         g_matrix: Matrix6<f64>,
         unbalanced_weights: Vec<(f64, Vector3<f64>)>,
+        heave: HeaveForce,
     },
+}
+
+/// Which way a surface craft's hydrostatic heave force `−(G·η)₃` acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeaveForce {
+    /// Along the vertical: buoyancy is vertical whatever the craft's trim, so a weight on a
+    /// trimmed hull and the buoyancy that carries it leave no horizontal force.
+    #[default]
+    Vertical,
+    /// Along the body's z axis, as Fossen's otter.py applies G·η: on a trimmed hull it leaves
+    /// the horizontal part of any unbalanced weight uncompensated (the reference Otter creeps
+    /// forward at 0.083 m/s with its propellers off). For reproducing that model only.
+    BodyAxis,
 }
 
 /// Spring–damper contact with a flat seafloor at a set of body points.
@@ -142,8 +156,9 @@ impl MarineBody {
         }
     }
 
-    /// Forces of gravity and the water's support on the body (+τ side).
-    fn restoring_force(
+    /// Forces of gravity and the water's support on the body (+τ side), body axes at CO, and
+    /// the submerged fraction: what holds the body at rest when nothing else acts.
+    pub fn restoring_force(
         &self,
         s: &BodyState,
         r: &Matrix3<f64>,
@@ -165,11 +180,18 @@ impl MarineBody {
             Restoring::Surface {
                 g_matrix,
                 unbalanced_weights,
+                heave,
             } => {
                 let e = quat_to_euler(&s.attitude);
                 let eta = Vector6::new(0.0, 0.0, s.position_ned.z, e.roll, e.pitch, 0.0);
                 let mut f = -(g_matrix * eta);
                 let down_body = r.transpose() * Vector3::z();
+                if *heave == HeaveForce::Vertical {
+                    let heave_force = f[2];
+                    f[0] += down_body.x * heave_force;
+                    f[1] += down_body.y * heave_force;
+                    f[2] = down_body.z * heave_force;
+                }
                 for (m, pos) in unbalanced_weights {
                     f += wrench_at(&(down_body * (m * env.gravity)), pos);
                 }

@@ -2,6 +2,7 @@
 //! integrator. Knows nothing of links, PWM or MAVLink: forces in, motion out.
 
 pub mod environment;
+pub mod equilibrium;
 pub mod fossen;
 pub mod hydrodynamics;
 pub mod integrator;
@@ -10,5 +11,5 @@ pub mod state;
 pub mod wheeled;
 
 pub use environment::Environment;
-pub use marine::{MarineBody, Restoring};
+pub use marine::{HeaveForce, MarineBody, Restoring};
 pub use state::{BodyDerivative, BodyState};
