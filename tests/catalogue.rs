@@ -5,23 +5,17 @@ mod common;
 use common::*;
 use marine_sitl::Simulation;
 
-const ALL: [&str; 7] = [
-    "bluerov2.toml",
-    "bluerov2_heavy.toml",
-    "otter.toml",
-    "remus100.toml",
-    "asv_twin.toml",
-    "asv_rudder.toml",
-    "auv_2d.toml",
-];
-
 #[test]
 fn every_catalogue_vehicle_loads_and_checks() {
-    for name in ALL {
+    for name in catalogue() {
+        let name = name.as_str();
         let v = load(name);
         let report = marine_sitl::cli::check_report(&v);
         assert!(report.contains("valid"), "{name}");
-        assert!(report.contains("allocation matrix"), "{name}");
+        if v.marine().is_some() {
+            assert!(report.contains("allocation matrix"), "{name}");
+            assert!(report.contains("static equilibrium"), "{name}");
+        }
         let mut sim = Simulation::new(v, 1000);
         for i in 0..sim.vehicle.actuators.len() {
             sim.set_command(i, 0.5);

@@ -167,8 +167,7 @@ struct Sample {
 /// as a function of t; samples every 0.1 s with z relative to the start (as the reference
 /// rows, which start at z = 0 and have no free surface).
 fn run_remus(duration_s: f64, start_depth: f64, commands: impl Fn(f64) -> [f64; 3]) -> Vec<Sample> {
-    let mut sim = Simulation::new(load("remus100.toml"), 1000);
-    sim.state.body.position_ned.z = start_depth;
+    let mut sim = Simulation::new(load_at("remus100.toml", Some(start_depth)), 1000);
     let max_rudder = fin_max("rudder");
     let max_stern = fin_max("stern_plane");
     let n_max = n_max("remus100.toml");

@@ -45,11 +45,7 @@ fn start(
     noise_seed: Option<u64>,
     clock: ClockOptions,
 ) -> Running {
-    let mut sim = Simulation::new(load(vehicle), 1000);
-    if let Some(z) = depth {
-        sim.vehicle.initial.position_ned.z = z;
-        sim.reset();
-    }
+    let mut sim = Simulation::new(load_at(vehicle, depth), 1000);
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, noise_seed).unwrap();
     let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
     let stop = Arc::new(AtomicBool::new(false));
@@ -610,13 +606,7 @@ fn hitl_over_a_pseudo_terminal_pair() {
 fn the_pymavlink_script_drives_the_binary() {
     use std::io::{BufRead, BufReader};
     use std::process::{Command, Stdio};
-    let have = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !have {
-        eprintln!("pymavlink is not installed: skipping the script test (pip install -r tools/requirements.txt)");
+    if !pymavlink_available("the script test") {
         return;
     }
     // Find a free UDP port for the simulator to bind.

@@ -33,16 +33,7 @@ fn ardupilot() -> Option<PathBuf> {
         eprintln!("skipped: {} has no build/sitl/bin/ardusub", dir.display());
         return None;
     }
-    let pymavlink = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !pymavlink {
-        eprintln!("skipped: pymavlink is not installed (pip install -r tools/requirements.txt)");
-        return None;
-    }
-    Some(dir)
+    pymavlink_available("the real ArduSub tests").then_some(dir)
 }
 
 /// Runs marine-sitl with `vehicle` and ArduSub with `params` (default files of the ArduPilot

@@ -8,21 +8,6 @@ use marine_sitl::start::{Start, StartError};
 use marine_sitl::Simulation;
 use nalgebra::Vector3;
 
-const CATALOGUE: [&str; 12] = [
-    "bluerov2.toml",
-    "bluerov2_heavy.toml",
-    "otter.toml",
-    "remus100.toml",
-    "asv_twin.toml",
-    "asv_rudder.toml",
-    "auv_2d.toml",
-    "rover_skid.toml",
-    "rover_ackermann.toml",
-    "rover_omni3.toml",
-    "rover_mecanum.toml",
-    "rover_pseudo_omni.toml",
-];
-
 /// How far a simulation moved and turned from its start over `secs` with zero commands, and
 /// the specific force (NED, m/s²) an accelerometer reads at the first step.
 fn drift(mut sim: Simulation, secs: f64) -> (f64, f64, Vector3<f64>) {
@@ -38,7 +23,8 @@ fn drift(mut sim: Simulation, secs: f64) -> (f64, f64, Vector3<f64>) {
 
 #[test]
 fn every_catalogue_vehicle_that_floats_starts_at_rest_and_stays_there() {
-    for name in CATALOGUE {
+    for name in catalogue() {
+        let name = name.as_str();
         let v = load(name);
         if let Some(body) = v.marine() {
             if let Buoyancy::Sinks { .. } = buoyancy(body, &v.environment) {

@@ -16,6 +16,35 @@ pub fn reference(name: &str) -> PathBuf {
     repo().join("tests").join("reference").join(name)
 }
 
+/// Every vehicle file of the catalogue (`params/vehicles/*.toml`), by file name, sorted: a
+/// new file is in every test that goes through the whole catalogue.
+pub fn catalogue() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(repo().join("params/vehicles"))
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().into_string().ok()?;
+            name.ends_with(".toml").then_some(name)
+        })
+        .collect();
+    names.sort();
+    names
+}
+
+/// True if `python3` can import pymavlink; otherwise says which test is skipped.
+pub fn pymavlink_available(test: &str) -> bool {
+    let have = std::process::Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if !have {
+        eprintln!(
+            "pymavlink is not installed: skipping {test} (pip install -r tools/requirements.txt)"
+        );
+    }
+    have
+}
+
 /// Builds a vehicle from TOML text as if it were a file in `params/vehicles/`.
 pub fn vehicle_from_str(text: &str) -> Vehicle {
     let path = repo().join("params/vehicles/test.toml");
@@ -26,6 +55,21 @@ pub fn vehicle_from_str(text: &str) -> Vehicle {
 pub fn load(name: &str) -> Vehicle {
     marine_sitl::config::load_vehicle(&repo().join("params/vehicles").join(name))
         .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Loads a catalogue vehicle, placed at rest at this depth (as `--start 0,0,D`) if given.
+pub fn load_at(name: &str, depth: Option<f64>) -> Vehicle {
+    let mut v = load(name);
+    if let Some(d) = depth {
+        v.place(&marine_sitl::start::Start {
+            north: 0.0,
+            east: 0.0,
+            down: d,
+            yaw_deg: None,
+        })
+        .unwrap_or_else(|e| panic!("{name} at {d} m: {e}"));
+    }
+    v
 }
 
 pub fn sim_from_str(text: &str, dt_us: u64) -> Simulation {
@@ -172,11 +216,7 @@ pub struct Server {
 
 impl Server {
     pub fn start(vehicle: &str, start_depth: Option<f64>) -> Server {
-        let mut sim = Simulation::new(load(vehicle), 1000);
-        if let Some(z) = start_depth {
-            sim.vehicle.initial.position_ned.z = z;
-            sim.reset();
-        }
+        let mut sim = Simulation::new(load_at(vehicle, start_depth), 1000);
         let mut server =
             marine_sitl::link::ardupilot::ArduPilotServer::bind("127.0.0.1:0").unwrap();
         let addr = server.local_addr().unwrap();
