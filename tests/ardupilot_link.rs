@@ -281,3 +281,41 @@ fn the_run_command_serves_ardupilot_end_to_end() {
     );
     let _ = std::fs::remove_file(log);
 }
+
+#[test]
+fn servo_ranges_that_disagree_with_the_map_are_named_once() {
+    // rover.parm drives SERVO1/SERVO3 over 1000–2000 µs; the boat's map is 1100–1900.
+    let mut sim = marine_sitl::Simulation::new(load("asv_twin.toml"), 1000);
+    let mut link = marine_sitl::link::ardupilot::ArduPilotLink::new();
+    let from: SocketAddr = "127.0.0.1:5501".parse().unwrap();
+    let mut pwm = [0u16; 16];
+    let mut notices = Vec::new();
+    // Full reverse on SERVO1 at rover.parm's 1000 µs for 3 s at 400 Hz; SERVO3 in range.
+    for frame in 0..1200u32 {
+        pwm[0] = 1000;
+        pwm[2] = 1700;
+        let packet = encode_servo_packet(400, frame, &pwm);
+        link.handle(&packet, from, &mut sim).unwrap();
+        if let Some(n) = link.notice.take() {
+            notices.push((frame, n));
+        }
+    }
+    assert_eq!(notices.len(), 1, "{notices:?}");
+    let (frame, text) = &notices[0];
+    assert!((800..=805).contains(frame), "after 2 s: frame {frame}");
+    assert!(
+        text.contains("SERVO1 has sent 1000 µs for 2 s, outside the vehicle file's 1100–1900 µs")
+            && text.contains("set SERVO1_MIN 1100, SERVO1_TRIM 1500, SERVO1_MAX 1900"),
+        "{text}"
+    );
+    // Pulses a few µs outside (rounding) and brief excursions say nothing.
+    let mut sim = marine_sitl::Simulation::new(load("asv_twin.toml"), 1000);
+    let mut link = marine_sitl::link::ardupilot::ArduPilotLink::new();
+    for frame in 0..2000u32 {
+        pwm[0] = if frame % 500 < 300 { 1095 } else { 1000 };
+        pwm[2] = 1905;
+        link.handle(&encode_servo_packet(400, frame, &pwm), from, &mut sim)
+            .unwrap();
+        assert!(link.notice.is_none(), "frame {frame}: {:?}", link.notice);
+    }
+}

@@ -203,6 +203,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     .event(&format!("connected from {p} at {} Hz", stats.frame_rate));
             }
         }
+        if let Some(notice) = server.link.notice.take() {
+            out.status.event(&notice);
+        }
         if kind == Some(FrameKind::Restart) {
             out.status.event(&format!(
                 "ArduPilot restarted (frame count went back); vehicle reset to its initial state (restart {})",

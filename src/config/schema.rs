@@ -853,6 +853,10 @@ pub struct GpsSection {
     pub vertical_noise_m: f64,
     #[serde(default = "d_gps_vel")]
     pub velocity_noise_m_s: f64,
+    /// Correlation time of the position error (s): it wanders, a first-order Gauss–Markov
+    /// process with the noise figures above as its stationary 1σ.
+    #[serde(default = "d_gps_tau")]
+    pub correlation_time_s: f64,
     /// Antenna position (m, FRD from CO): no fix while it is under water.
     #[serde(default = "d_gps_antenna")]
     pub antenna_m: [f64; 3],
@@ -866,6 +870,7 @@ impl Default for GpsSection {
             horizontal_noise_m: d_gps_h(),
             vertical_noise_m: d_gps_v(),
             velocity_noise_m_s: d_gps_vel(),
+            correlation_time_s: d_gps_tau(),
             antenna_m: d_gps_antenna(),
             satellites: d_gps_sats(),
         }
@@ -880,6 +885,9 @@ fn d_gps_v() -> f64 {
 }
 fn d_gps_vel() -> f64 {
     0.05
+}
+fn d_gps_tau() -> f64 {
+    60.0
 }
 fn d_gps_antenna() -> [f64; 3] {
     [0.0, 0.0, -0.2]
@@ -911,24 +919,24 @@ fn d_mag_noise() -> f64 {
     0.002
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BarometerSection {
-    /// White noise, 1σ (Pa). 20 Pa ≈ 2 mm of water, like a Bar30 at rest.
-    #[serde(default = "d_baro_noise")]
-    pub noise_pa: f64,
+    /// White noise, 1σ (Pa). Default by the kind of sensor the vehicle carries: a submerged
+    /// vehicle's depth sensor (Bar30 class: 20 Pa ≈ 2 mm of water), an air barometer on
+    /// boats and rovers (MS5611 class: 1.5 Pa ≈ 12 cm of air — 20 Pa there would be 1.7 m
+    /// of altitude noise, and PX4 refuses to arm on it: "vertical velocity unstable").
+    pub noise_pa: Option<f64>,
 }
 
-impl Default for BarometerSection {
-    fn default() -> Self {
-        Self {
-            noise_pa: d_baro_noise(),
-        }
+impl BarometerSection {
+    /// The noise of this vehicle's barometer (Pa).
+    pub fn noise_for(&self, kind: VehicleKind) -> f64 {
+        self.noise_pa.unwrap_or(match kind {
+            VehicleKind::Submerged => 20.0,
+            VehicleKind::Surface | VehicleKind::Ground => 1.5,
+        })
     }
-}
-
-fn d_baro_noise() -> f64 {
-    20.0
 }
 
 /// A wheeled robot (II – Models, c) Actuation model in the seeds).

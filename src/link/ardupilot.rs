@@ -5,7 +5,7 @@
 //! duplicate (same reply again, no step), lower = ArduPilot restarted (reset the vehicle), a
 //! gap = missed frames (stepped and counted). The physics advances 1/frame_rate per frame.
 
-use super::channels::{apply_pwm, PwmMapKind};
+use super::channels::{apply_pwm, PwmMapKind, PwmRangeCheck};
 use super::ranging::downward_range;
 use crate::sim::{Kinematics, Simulation};
 use std::fmt::Write as _;
@@ -176,6 +176,10 @@ pub struct ArduPilotLink {
     reply: String,
     max_range_m: f64,
     pub stats: LinkStats,
+    range_check: PwmRangeCheck,
+    /// Something the user should hear about once (a servo range that disagrees with the
+    /// map), taken by the caller.
+    pub notice: Option<String>,
 }
 
 impl Default for ArduPilotLink {
@@ -194,6 +198,8 @@ impl ArduPilotLink {
             reply: String::with_capacity(512),
             max_range_m: 50.0,
             stats: LinkStats::default(),
+            range_check: PwmRangeCheck::default(),
+            notice: None,
         }
     }
 
@@ -252,12 +258,14 @@ impl ArduPilotLink {
         }
         self.stats.frames += 1;
         self.last_count = Some(count);
-        apply_pwm(
-            sim,
-            PwmMapKind::ArduPilot,
-            1,
-            &packet.pwm[..packet.channels],
-        );
+        let pwm = &packet.pwm[..packet.channels];
+        apply_pwm(sim, PwmMapKind::ArduPilot, 1, pwm);
+        if let Some(n) =
+            self.range_check
+                .observe(&sim.vehicle.ardupilot_channels, 1, pwm, sim.time_us)
+        {
+            self.notice = Some(n);
+        }
         let target = self.frame_time_us(count);
         if target > sim.time_us {
             sim.advance(target - sim.time_us);

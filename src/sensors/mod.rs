@@ -8,7 +8,7 @@ mod noise;
 pub use magnetic::{today_utc, MagneticModel};
 pub use noise::Noise;
 
-use crate::config::schema::SensorsSection;
+use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::{GeoPoint, LocalFrame};
 use crate::physics::Environment;
 use crate::sim::Kinematics;
@@ -51,17 +51,27 @@ pub struct SensorSuite {
     accel_bias: Vector3<f64>,
     gyro_bias: Vector3<f64>,
     magnetic: MagneticModel,
+    /// The barometer's white noise (Pa), by the kind of sensor the vehicle carries.
+    baro_noise_pa: f64,
+    /// The GPS position error now (NED, m) and when it was last drawn (µs).
+    gps_error: Vector3<f64>,
+    gps_error_time_us: Option<u64>,
 }
+
+/// White noise on top of the GPS's wandering error (m, 1σ): a receiver's fix-to-fix jitter.
+const GPS_JITTER_M: f64 = 0.02;
 
 impl SensorSuite {
     pub fn new(
         config: SensorsSection,
+        kind: VehicleKind,
         home: GeoPoint,
         environment: Environment,
         magnetic: MagneticModel,
         noise: Noise,
     ) -> Self {
         Self {
+            baro_noise_pa: config.barometer.noise_for(kind),
             config,
             frame: LocalFrame::new(home),
             environment,
@@ -69,6 +79,8 @@ impl SensorSuite {
             accel_bias: Vector3::zeros(),
             gyro_bias: Vector3::zeros(),
             magnetic,
+            gps_error: Vector3::zeros(),
+            gps_error_time_us: None,
         }
     }
 
@@ -105,7 +117,7 @@ impl SensorSuite {
     pub fn barometer(&mut self, k: &Kinematics) -> BaroSample {
         let env = &self.environment;
         let z = k.position_ned.z;
-        let pressure = env.pressure_at(z) + self.noise.scalar(self.config.barometer.noise_pa);
+        let pressure = env.pressure_at(z) + self.noise.scalar(self.baro_noise_pa);
         BaroSample {
             pressure_pa: pressure,
             temperature_c: if z >= 0.0 {
@@ -118,23 +130,39 @@ impl SensorSuite {
     }
 
     /// A GPS fix, or `None` while the antenna is under water (no signal there).
+    ///
+    /// A receiver's position error is not white: multipath, the atmosphere and the
+    /// satellites' geometry make metres that wander over a minute. It is modelled as a
+    /// first-order Gauss–Markov process per axis (stationary 1σ = the file's noise figures,
+    /// correlation time `correlation_time_s`, as the Gazebo GPS plugin PX4 was tuned against),
+    /// plus a couple of centimetres of fix-to-fix jitter. White noise of the same size would
+    /// look like a receiver moving at metres per second, and PX4's preflight check refuses to
+    /// arm on that ("GPS Horizontal Pos Drift too high").
     pub fn gps(&mut self, k: &Kinematics) -> Option<GpsFix> {
         let g = &self.config.gps;
         let antenna = k.position_ned + k.attitude * Vector3::from(g.antenna_m);
         if antenna.z > 0.0 {
             return None;
         }
-        let (h, v, vel) = (
+        let (h, v, vel, tau) = (
             g.horizontal_noise_m,
             g.vertical_noise_m,
             g.velocity_noise_m_s,
+            g.correlation_time_s,
         );
-        let noisy = antenna
-            + Vector3::new(
-                self.noise.scalar(h),
-                self.noise.scalar(h),
-                self.noise.scalar(v),
-            );
+        let sigma = Vector3::new(h, h, v);
+        // Keep the fraction `a` of the error over the time since the last fix, and draw the
+        // rest so that the error's variance stays σ²; the first fix draws it whole.
+        let a = match self.gps_error_time_us {
+            Some(t) if tau > 0.0 => (-(k.time_us.saturating_sub(t) as f64 * 1e-6) / tau).exp(),
+            _ => 0.0,
+        };
+        let fresh = (1.0 - a * a).sqrt();
+        for i in 0..3 {
+            self.gps_error[i] = a * self.gps_error[i] + fresh * self.noise.scalar(sigma[i]);
+        }
+        self.gps_error_time_us = Some(k.time_us);
+        let noisy = antenna + self.gps_error + self.noise.vector(GPS_JITTER_M.min(h));
         Some(GpsFix {
             position: self.frame.ned_to_geo(&noisy),
             velocity_ned: k.velocity_ned + self.noise.vector(vel),
@@ -165,6 +193,7 @@ impl SensorSuite {
         };
         Ok(Self::new(
             vehicle.sensors.clone(),
+            vehicle.kind,
             vehicle.home,
             vehicle.environment,
             MagneticModel::new(date),

@@ -1,0 +1,981 @@
+//! The interop matrix: every vehicle file against every real autopilot frame it names,
+//! ArduPilot (ArduSub, Rover) and PX4 built from source, flown by `tools/pilot.py` as a pilot
+//! and a ground station would, and judged on marine-sitl's truth log.
+//!
+//! Each case: the autopilot boots on our data with the shipped parameter file
+//! (`params/ardupilot/<vehicle>.parm`, `params/px4/<vehicle>.env`), arms with its normal
+//! checks, and in its manual mode moves the vehicle the way each stick asks; the ROVs hold
+//! depth in ALT_HOLD and stay level driving forward in STABILIZE; the boats and rovers fly a
+//! 35 m square mission in AUTO to the end.
+//!
+//! Needs `ARDUPILOT_DIR` (an ArduPilot tree with `build/sitl/bin/ardusub` and `ardurover`) and
+//! `PX4_BUILD_DIR` (`…/build/px4_sitl_default`) and pymavlink; without them a case says why and
+//! passes without running. `tools/interop.sh` runs the whole matrix and prints its table.
+//! Loopback only; each case has its own instance number, so its own ports.
+
+mod common;
+use common::*;
+use marine_sitl::math::{GeoPoint, LocalFrame};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Autopilot {
+    ArduSub,
+    Rover,
+    Px4 { airframe: u32 },
+}
+
+/// A stick a pilot moves, and what the vehicle must then do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stick {
+    Forward,
+    TurnRight,
+    Right,
+    Up,
+    Down,
+}
+
+struct Case {
+    vehicle: &'static str,
+    frame: &'static str,
+    autopilot: Autopilot,
+    /// ArduPilot's own default parameter files that come before ours.
+    defaults: &'static [&'static str],
+    /// The mode the autopilot arms in and the sticks are flown in: its manual mode, or where
+    /// its manual mode has no heading hold that the frame's mixing needs, its stabilised one.
+    manual_mode: &'static str,
+    /// The frame's own mixing also turns the vehicle on the lateral stick: judge the lateral
+    /// motion in the vehicle's own frame and let it turn.
+    lateral_turns: bool,
+    /// ROVs: the largest roll and pitch allowed at full forward in the stabilised mode (°).
+    level_deg: f64,
+    sticks: &'static [Stick],
+    /// ROVs: ALT_HOLD for 15 s, STABILIZE at full forward.
+    rov_modes: bool,
+    mission: bool,
+}
+
+/// Kills its processes when the case ends, however it ends.
+struct Processes(Vec<Child>);
+
+impl Drop for Processes {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// One line of the matrix's table.
+struct Row {
+    check: String,
+    pass: bool,
+    figures: String,
+}
+
+impl Row {
+    fn new(check: &str, pass: bool, figures: String) -> Row {
+        Row {
+            check: check.to_string(),
+            pass,
+            figures,
+        }
+    }
+}
+
+/// The truth log (`run --log`): time and the state columns by name.
+struct Truth {
+    t: Vec<f64>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    phi: Vec<f64>,
+    theta: Vec<f64>,
+    psi: Vec<f64>,
+}
+
+impl Truth {
+    fn read(path: &Path) -> Truth {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        // The last row may be cut short where the run was stopped.
+        let rows: Vec<Vec<f64>> = lines
+            .filter_map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().ok())
+                    .collect::<Option<Vec<f64>>>()
+            })
+            .filter(|r| r.len() == header.len())
+            .collect();
+        let pick = |name: &str| {
+            let c = col(name);
+            rows.iter().map(|r| r[c]).collect::<Vec<f64>>()
+        };
+        Truth {
+            t: pick("t"),
+            x: pick("x"),
+            y: pick("y"),
+            z: pick("z"),
+            phi: pick("phi"),
+            theta: pick("theta"),
+            psi: pick("psi"),
+        }
+    }
+
+    /// Row indices with t in [from, to] (s).
+    fn window(&self, from: f64, to: f64) -> Vec<usize> {
+        (0..self.t.len())
+            .filter(|&i| self.t[i] >= from && self.t[i] <= to)
+            .collect()
+    }
+
+    fn position(&self, i: usize) -> Vector3<f64> {
+        Vector3::new(self.x[i], self.y[i], self.z[i])
+    }
+}
+
+/// What the pilot printed: phases (name → start, end in s of the autopilot's clock), the
+/// mission's start and end, the waypoints it reported reached.
+#[derive(Default)]
+struct Flight {
+    phases: Vec<(String, f64, f64)>,
+    mission: Option<(f64, f64)>,
+    /// (sequence number, time) of each MISSION_ITEM_REACHED.
+    reached: Vec<(u32, f64)>,
+    ok: bool,
+}
+
+impl Flight {
+    fn parse(text: &str) -> Flight {
+        let mut f = Flight::default();
+        let mut mission_start = None;
+        for line in text.lines() {
+            let w: Vec<&str> = line.split_whitespace().collect();
+            let ms = |s: &str| s.parse::<f64>().unwrap_or(0.0) / 1000.0;
+            match w.as_slice() {
+                ["phase", name, a, b] => f.phases.push((name.to_string(), ms(a), ms(b))),
+                ["mission_start", a] => mission_start = Some(ms(a)),
+                ["mission_done", b] => f.mission = mission_start.map(|a| (a, ms(b))),
+                ["reached", seq, t] => f.reached.push((seq.parse().unwrap_or(0), ms(t))),
+                ["result", "ok"] => f.ok = true,
+                _ => {}
+            }
+        }
+        f
+    }
+
+    fn phase(&self, name: &str) -> Option<(f64, f64)> {
+        self.phases
+            .iter()
+            .find(|(n, _, _)| n == name)
+            .map(|(_, a, b)| (*a, *b))
+    }
+}
+
+/// ArduPilot's --speedup; marine-sitl's --speedup for PX4 (real time × it, not lockstep).
+const SPEEDUP: &str = "5";
+const PX4_SPEEDUP: &str = "2";
+/// The mission: a 35 m square from home, north, east, south and west.
+const SQUARE: [(f64, f64); 4] = [(35.0, 0.0), (35.0, 35.0), (0.0, 35.0), (0.0, 0.0)];
+
+fn ardupilot_dir() -> Option<PathBuf> {
+    let dir = PathBuf::from(std::env::var_os("ARDUPILOT_DIR")?);
+    dir.join("build/sitl/bin").exists().then_some(dir)
+}
+
+fn px4_dir() -> Option<PathBuf> {
+    let dir = PathBuf::from(std::env::var_os("PX4_BUILD_DIR")?);
+    dir.join("bin/px4").exists().then_some(dir)
+}
+
+fn wait_for_tcp(port: u16, what: &str) {
+    let start = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{what} did not open TCP {port}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// The pilot's plan for a case: stick phases with rests between, the ROVs' modes, the
+/// mission first (it starts from home, facing north).
+fn plan(case: &Case) -> Vec<String> {
+    let mut args = Vec::new();
+    let rov = case.autopilot == Autopilot::ArduSub
+        || case.autopilot == (Autopilot::Px4 { airframe: 1022 });
+    if rov {
+        args.push("--phase".into());
+        args.push("descend:8:0,0,-0.6,0".into());
+    }
+    // The vehicle comes to rest first (after the mission, or the descent).
+    args.push("--phase".into());
+    args.push("settle:5:0,0,0,0".into());
+    for stick in case.sticks {
+        let (name, secs, sticks) = match stick {
+            Stick::Forward => ("forward", 8, "0.5,0,0,0".to_string()),
+            Stick::TurnRight if rov => ("turn_right", 6, "0,0,0,0.5".to_string()),
+            Stick::TurnRight => ("turn_right", 6, "0.4,0,0,1".to_string()),
+            Stick::Right => ("right", 8, "0,0.6,0,0".to_string()),
+            Stick::Up => ("up", 4, "0,0,0.6,0".to_string()),
+            Stick::Down => ("down", 4, "0,0,-0.6,0".to_string()),
+        };
+        args.push("--phase".into());
+        args.push(format!("{name}:{secs}:{sticks}"));
+        args.push("--phase".into());
+        args.push(format!("rest_{name}:4:0,0,0,0"));
+    }
+    if case.rov_modes {
+        let hold = if case.autopilot == Autopilot::ArduSub {
+            "ALT_HOLD"
+        } else {
+            "ALTCTL"
+        };
+        let stab = if case.autopilot == Autopilot::ArduSub {
+            "STABILIZE"
+        } else {
+            "STABILIZED"
+        };
+        args.push("--phase".into());
+        args.push(format!("mode={hold}:15:0,0,0,0"));
+        args.push("--phase".into());
+        args.push(format!("mode={stab}:15:1,0,0,0"));
+        args.push("--phase".into());
+        args.push("mode=MANUAL:12:0.3,0,0,0".into());
+    }
+    args
+}
+
+/// Runs one case and returns its rows (an empty list if it was skipped).
+fn run_case(case: &Case, instance: u16) -> Vec<Row> {
+    let vehicle_path = repo().join("params/vehicles").join(case.vehicle);
+    let vehicle = load(case.vehicle);
+    let home = vehicle.home;
+    let stem = case.vehicle.trim_end_matches(".toml");
+    let scratch = std::env::temp_dir().join(format!(
+        "marine-sitl-interop-{}-{instance}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(&scratch).unwrap();
+    let truth_path = scratch.join("truth.csv");
+    let sim_log = std::fs::File::create(scratch.join("sim.log")).unwrap();
+    let ap_log = std::fs::File::create(scratch.join("autopilot.log")).unwrap();
+
+    let mut sim_args: Vec<String> = vec![
+        "run".into(),
+        vehicle_path.display().to_string(),
+        "--quiet".into(),
+        "--log".into(),
+        truth_path.display().to_string(),
+        "--log-every".into(),
+        "0.05".into(),
+    ];
+    let (autopilot_cmd, connect, pilot_kind) = match case.autopilot {
+        Autopilot::ArduSub | Autopilot::Rover => {
+            let Some(ap) = ardupilot_dir() else {
+                eprintln!(
+                    "skipped {} / {}: set ARDUPILOT_DIR to an ArduPilot tree built for SITL",
+                    case.vehicle, case.frame
+                );
+                return Vec::new();
+            };
+            sim_args.extend(["--instance".into(), instance.to_string()]);
+            let bin = if case.autopilot == Autopilot::ArduSub {
+                "ardusub"
+            } else {
+                "ardurover"
+            };
+            let mut defaults: Vec<String> = case
+                .defaults
+                .iter()
+                .map(|d| {
+                    ap.join("Tools/autotest/default_params")
+                        .join(d)
+                        .display()
+                        .to_string()
+                })
+                .collect();
+            defaults.push(
+                repo()
+                    .join("params/ardupilot")
+                    .join(format!("{stem}.parm"))
+                    .display()
+                    .to_string(),
+            );
+            let mut cmd = Command::new(ap.join("build/sitl/bin").join(bin));
+            cmd.args([
+                "-w",
+                "--model",
+                "JSON:127.0.0.1",
+                "--speedup",
+                SPEEDUP,
+                "-I",
+                &instance.to_string(),
+                "--home",
+                &format!("{},{},{},0", home.lat_deg, home.lon_deg, home.alt_m),
+                "--defaults",
+                &defaults.join(","),
+                "--serial0",
+                "tcp:0",
+            ]);
+            let kind = if case.autopilot == Autopilot::ArduSub {
+                "ardusub"
+            } else {
+                "rover"
+            };
+            (cmd, format!("tcp:127.0.0.1:{}", 5760 + 10 * instance), kind)
+        }
+        Autopilot::Px4 { airframe } => {
+            let Some(px4) = px4_dir() else {
+                eprintln!(
+                    "skipped {} / {}: set PX4_BUILD_DIR to …/build/px4_sitl_default",
+                    case.vehicle, case.frame
+                );
+                return Vec::new();
+            };
+            // Real time × SPEEDUP rather than lockstep: in lockstep PX4 runs as fast as we
+            // answer, and a ground station paced by the wall clock would look lost to it.
+            sim_args.extend([
+                "--link".into(),
+                format!("mavlink:tcpin:127.0.0.1:{}", 4560 + instance),
+                "--speedup".into(),
+                PX4_SPEEDUP.into(),
+            ]);
+            let mut cmd = Command::new(px4.join("bin/px4"));
+            cmd.env("PX4_SYS_AUTOSTART", airframe.to_string())
+                .env("PX4_SIM_HOST_ADDR", "127.0.0.1")
+                .env("PX4_HOME_LAT", home.lat_deg.to_string())
+                .env("PX4_HOME_LON", home.lon_deg.to_string())
+                .env("PX4_HOME_ALT", home.alt_m.to_string())
+                .args(["-i", &instance.to_string(), "-d", "-w"])
+                .arg(scratch.join("px4"))
+                .arg(px4.join("etc"));
+            // params/px4/<vehicle>.env: `export PX4_PARAM_NAME=VALUE` lines, PX4's own way
+            // of overriding parameters at boot (over the airframe's defaults).
+            let params = repo().join("params/px4").join(format!("{stem}.env"));
+            for line in std::fs::read_to_string(&params).unwrap_or_default().lines() {
+                if let Some((name, value)) = line
+                    .trim()
+                    .strip_prefix("export ")
+                    .and_then(|l| l.split_once('='))
+                {
+                    cmd.env(name, value);
+                }
+            }
+            (cmd, format!("udpout:127.0.0.1:{}", 18570 + instance), "px4")
+        }
+    };
+    if !pymavlink_available("the interop matrix") {
+        return Vec::new();
+    }
+
+    let sim = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+        .args(&sim_args)
+        .stdout(Stdio::null())
+        .stderr(sim_log)
+        .spawn()
+        .unwrap();
+    let mut procs = Processes(vec![sim]);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut autopilot_cmd = autopilot_cmd;
+    let autopilot = autopilot_cmd
+        .current_dir(&scratch)
+        .stdout(ap_log.try_clone().unwrap())
+        .stderr(ap_log)
+        .spawn()
+        .unwrap();
+    procs.0.push(autopilot);
+    if pilot_kind != "px4" {
+        wait_for_tcp(5760 + 10 * instance, "the autopilot");
+    }
+
+    let mut pilot = Command::new("python3");
+    pilot.arg(repo().join("tools/pilot.py")).args([
+        "--autopilot",
+        pilot_kind,
+        "--connect",
+        &connect,
+        "--mode",
+        case.manual_mode,
+        "--timeout",
+        "400",
+    ]);
+    if case.autopilot == (Autopilot::Px4 { airframe: 1022 }) {
+        pilot.arg("--px4-uuv");
+    }
+    if case.mission {
+        let frame = LocalFrame::new(home);
+        let wps: Vec<String> = SQUARE
+            .iter()
+            .map(|(n, e)| {
+                let p: GeoPoint = frame.ned_to_geo(&Vector3::new(*n, *e, 0.0));
+                format!("{:.8},{:.8}", p.lat_deg, p.lon_deg)
+            })
+            .collect();
+        pilot.arg(format!("--mission={}", wps.join(";")));
+        pilot.args(["--mission-first", "--mission-timeout", "400"]);
+    }
+    pilot.args(plan(case));
+    let out = pilot.output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    drop(procs);
+    let flight = Flight::parse(&text);
+    let truth = Truth::read(&truth_path);
+
+    let mut rows = vec![Row::new(
+        "boots, arms",
+        text.contains("\narmed ") || text.starts_with("armed "),
+        text.lines()
+            .find(|l| l.starts_with("armed "))
+            .map(|l| {
+                format!(
+                    "armed at {:.1} s",
+                    l[6..].trim().parse::<f64>().unwrap_or(0.0) / 1000.0
+                )
+            })
+            .unwrap_or_else(|| "never armed".into()),
+    )];
+    for stick in case.sticks {
+        rows.push(judge_stick(*stick, &flight, &truth, case.lateral_turns));
+    }
+    if case.rov_modes {
+        rows.extend(judge_rov_modes(&flight, &truth, case.level_deg));
+    }
+    if case.mission {
+        rows.extend(judge_mission(&flight, &truth));
+    }
+    if !flight.ok || rows.iter().any(|r| !r.pass) {
+        eprintln!(
+            "--- pilot ({} / {}):\n{text}{}",
+            case.vehicle,
+            case.frame,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for log in ["sim.log", "autopilot.log"] {
+            let s = std::fs::read_to_string(scratch.join(log)).unwrap_or_default();
+            let tail: Vec<&str> = s.lines().rev().take(15).collect();
+            eprintln!("--- {log} (last lines):");
+            for l in tail.iter().rev() {
+                eprintln!("{l}");
+            }
+        }
+        eprintln!("(kept {})", scratch.display());
+    } else {
+        let _ = std::fs::remove_dir_all(&scratch);
+    }
+    rows
+}
+
+/// The motion of a stick phase, from 1 s after it starts (the vehicle answering) to its end,
+/// in the heading it had at the start.
+fn judge_stick(stick: Stick, flight: &Flight, truth: &Truth, lateral_turns: bool) -> Row {
+    let name = match stick {
+        Stick::Forward => "forward",
+        Stick::TurnRight => "turn_right",
+        Stick::Right => "right",
+        Stick::Up => "up",
+        Stick::Down => "down",
+    };
+    let label = format!("manual: {}", name.replace('_', " "));
+    let Some((a, b)) = flight.phase(name) else {
+        return Row::new(&label, false, "phase not flown".into());
+    };
+    let w = truth.window(a, b);
+    if w.len() < 2 {
+        return Row::new(&label, false, "no truth in the phase".into());
+    }
+    let (i, j) = (w[0], w[w.len() - 1]);
+    let d = truth.position(j) - truth.position(i);
+    // Ahead and to the right in the vehicle's own heading as it goes (a vehicle that also
+    // yaws still moved the way its nose pointed).
+    let (mut ahead, mut aside) = (0.0, 0.0);
+    for k in w.windows(2) {
+        let (a, b) = (k[0], k[1]);
+        let step = truth.position(b) - truth.position(a);
+        let psi = 0.5 * (truth.psi[a] + truth.psi[b]);
+        ahead += step.x * psi.cos() + step.y * psi.sin();
+        aside += -step.x * psi.sin() + step.y * psi.cos();
+    }
+    let psi = truth.psi[i];
+    let turned = (truth.psi[j] - psi).to_degrees();
+    let figures = format!(
+        "{ahead:+.2} m ahead, {aside:+.2} m right, {:+.2} m down, {turned:+.1}° of yaw in {:.1} s",
+        d.z,
+        truth.t[j] - truth.t[i]
+    );
+    let pass = match stick {
+        Stick::Forward => ahead > 1.0 && aside.abs() < 0.5 * ahead && turned.abs() < 20.0,
+        Stick::TurnRight => turned > 20.0,
+        Stick::Right => {
+            aside > 1.0 && ahead.abs() < 0.5 * aside && (lateral_turns || turned.abs() < 20.0)
+        }
+        Stick::Up => d.z < -0.3,
+        Stick::Down => d.z > 0.3,
+    };
+    Row::new(&label, pass, figures)
+}
+
+/// ALT_HOLD: the depth's range over 15 s (after a second to settle) within 0.25 m;
+/// STABILIZE at full forward: roll and pitch within 3°; MANUAL at 30 % forward (which once
+/// pitched the BlueROV2 to 66°): within 10°.
+fn judge_rov_modes(flight: &Flight, truth: &Truth, level_deg: f64) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let hold = flight
+        .phases
+        .iter()
+        .find(|(n, _, _)| n == "mode=ALT_HOLD" || n == "mode=ALTCTL");
+    match hold {
+        Some((_, a, b)) => {
+            let w = truth.window(a + 1.0, *b);
+            let (lo, hi) = w
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &i| {
+                    (lo.min(truth.z[i]), hi.max(truth.z[i]))
+                });
+            rows.push(Row::new(
+                "depth hold",
+                hi - lo <= 0.25,
+                format!(
+                    "depth {lo:.2}–{hi:.2} m ({:.3} m) over {:.0} s",
+                    hi - lo,
+                    b - a - 1.0
+                ),
+            ));
+        }
+        None => rows.push(Row::new("depth hold", false, "not flown".into())),
+    }
+    let stab = flight
+        .phases
+        .iter()
+        .find(|(n, _, _)| n == "mode=STABILIZE" || n == "mode=STABILIZED");
+    match stab {
+        Some((_, a, b)) => {
+            let w = truth.window(*a, *b);
+            let roll = w
+                .iter()
+                .map(|&i| truth.phi[i].abs())
+                .fold(0.0, f64::max)
+                .to_degrees();
+            let pitch = w
+                .iter()
+                .map(|&i| truth.theta[i].abs())
+                .fold(0.0, f64::max)
+                .to_degrees();
+            let d = truth.position(w[w.len() - 1]) - truth.position(w[0]);
+            rows.push(Row::new(
+                "level at full forward",
+                roll <= level_deg && pitch <= level_deg && d.xy().norm() > 2.0,
+                format!(
+                    "roll ≤ {roll:.2}°, pitch ≤ {pitch:.2}°, {:.1} m in {:.0} s",
+                    d.xy().norm(),
+                    b - a
+                ),
+            ));
+        }
+        None => rows.push(Row::new("level at full forward", false, "not flown".into())),
+    }
+    match flight.phase("mode=MANUAL") {
+        Some((a, b)) => {
+            let w = truth.window(a, b);
+            let roll = w
+                .iter()
+                .map(|&i| truth.phi[i].abs())
+                .fold(0.0, f64::max)
+                .to_degrees();
+            let pitch = w
+                .iter()
+                .map(|&i| truth.theta[i].abs())
+                .fold(0.0, f64::max)
+                .to_degrees();
+            rows.push(Row::new(
+                "MANUAL 30 % forward: level",
+                roll <= 10.0 && pitch <= 10.0,
+                format!("roll ≤ {roll:.2}°, pitch ≤ {pitch:.2}°"),
+            ));
+        }
+        None => rows.push(Row::new(
+            "MANUAL 30 % forward: level",
+            false,
+            "not flown".into(),
+        )),
+    }
+    rows
+}
+
+/// The square from home, leg by leg as the autopilot reported its waypoints reached (the last
+/// four MISSION_ITEM_REACHED; ArduPilot also reports its home item 0): every waypoint
+/// reached and passed within 5 m, the track within 5 m of each leg, and the heading within
+/// 10° rms of each leg's bearing once 5 m past the corner (the turn).
+fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
+    let Some((a, b)) = flight.mission else {
+        let seqs: Vec<u32> = flight.reached.iter().map(|r| r.0).collect();
+        return vec![Row::new(
+            "AUTO mission",
+            false,
+            format!("not finished (reached {seqs:?})"),
+        )];
+    };
+    let n = SQUARE.len();
+    let times: Vec<f64> = flight
+        .reached
+        .iter()
+        .rev()
+        .take(n)
+        .rev()
+        .map(|r| r.1)
+        .collect();
+    if times.len() < n {
+        return vec![Row::new(
+            "AUTO mission",
+            false,
+            format!("{} waypoints reported", times.len()),
+        )];
+    }
+    let start = truth.window(a, a + 1.0);
+    let mut corner = Vector3::new(truth.x[start[0]], truth.y[start[0]], 0.0);
+    let (mut worst_track, mut worst_pass): (f64, f64) = (0.0, 0.0);
+    let mut closest = Vec::new();
+    let mut rms = Vec::new();
+    let mut leg_start = a;
+    for (k, (wn, we)) in SQUARE.iter().enumerate() {
+        let wp = Vector3::new(*wn, *we, 0.0);
+        let dir = (wp - corner).normalize();
+        let bearing = dir.y.atan2(dir.x);
+        let (mut sq, mut count) = (0.0, 0usize);
+        let mut near = f64::INFINITY;
+        for i in truth.window(leg_start, times[k]) {
+            let p = Vector3::new(truth.x[i], truth.y[i], 0.0);
+            let along = (p - corner).dot(&dir);
+            worst_track = worst_track.max(((p - corner) - dir * along).norm());
+            near = near.min((p - wp).norm());
+            if along > 5.0 {
+                let err = marine_sitl::math::unwrap_angle(0.0, truth.psi[i] - bearing);
+                sq += err * err;
+                count += 1;
+            }
+        }
+        // The closest pass may come just after the autopilot called it reached.
+        for i in truth.window(times[k], times[k] + 5.0) {
+            near = near.min((Vector3::new(truth.x[i], truth.y[i], 0.0) - wp).norm());
+        }
+        closest.push(near);
+        worst_pass = worst_pass.max(near);
+        rms.push(if count > 0 {
+            (sq / count as f64).sqrt().to_degrees()
+        } else {
+            f64::NAN
+        });
+        corner = wp;
+        leg_start = times[k];
+    }
+    let worst_rms = rms.iter().cloned().fold(0.0, f64::max);
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|c| format!("{c:.1}"))
+            .collect::<Vec<_>>()
+            .join("/")
+    };
+    vec![
+        Row::new(
+            "AUTO: waypoints reached",
+            worst_pass <= 5.0,
+            format!(
+                "4/4 reported, passed within {} m, {:.0} s",
+                fmt(&closest),
+                b - a
+            ),
+        ),
+        Row::new(
+            "AUTO: track within 5 m",
+            worst_track <= 5.0,
+            format!("worst {worst_track:.2} m off the legs"),
+        ),
+        Row::new(
+            "AUTO: heading within 10° rms",
+            worst_rms <= 10.0,
+            format!("rms per leg {}°", fmt(&rms)),
+        ),
+    ]
+}
+
+/// Runs a case, prints its table rows (`INTEROP|vehicle|frame|check|PASS/FAIL|figures`) and
+/// fails if any check did.
+fn matrix(case: Case, instance: u16) {
+    let rows = run_case(&case, instance);
+    for r in &rows {
+        println!(
+            "INTEROP|{}|{}|{}|{}|{}",
+            case.vehicle,
+            case.frame,
+            r.check,
+            if r.pass { "PASS" } else { "FAIL" },
+            r.figures
+        );
+    }
+    let failed: Vec<&str> = rows
+        .iter()
+        .filter(|r| !r.pass)
+        .map(|r| r.check.as_str())
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "{} / {}: {failed:?}",
+        case.vehicle,
+        case.frame
+    );
+}
+
+use Stick::*;
+const BOAT: &[Stick] = &[Forward, TurnRight];
+const ROVER: &[Stick] = &[Forward, TurnRight];
+const OMNI: &[Stick] = &[Forward, TurnRight, Right];
+// Down before up: a buoyant ROV rises in the stabilised mode and may be at the surface.
+const ROV: &[Stick] = &[Forward, TurnRight, Right, Down, Up];
+
+#[test]
+fn ardusub_vectored_bluerov2() {
+    matrix(
+        Case {
+            vehicle: "bluerov2.toml",
+            frame: "ArduSub vectored",
+            autopilot: Autopilot::ArduSub,
+            defaults: &["sub.parm"],
+            manual_mode: "STABILIZE",
+            lateral_turns: false,
+            // Wu's light surge damping lets it reach 1.4 m/s at half thrust; it pitches 3.9°
+            // speeding up.
+            level_deg: 5.0,
+            sticks: ROV,
+            rov_modes: true,
+            mission: false,
+        },
+        41,
+    );
+}
+
+#[test]
+fn ardusub_vectored_6dof_bluerov2_heavy() {
+    matrix(
+        Case {
+            vehicle: "bluerov2_heavy.toml",
+            frame: "ArduSub vectored_6dof",
+            autopilot: Autopilot::ArduSub,
+            defaults: &["sub.parm", "sub-6dof.parm"],
+            manual_mode: "STABILIZE",
+            lateral_turns: false,
+            level_deg: 3.0,
+            sticks: ROV,
+            rov_modes: true,
+            mission: false,
+        },
+        42,
+    );
+}
+
+fn rover_case(
+    vehicle: &'static str,
+    frame: &'static str,
+    defaults: &'static [&'static str],
+    sticks: &'static [Stick],
+) -> Case {
+    Case {
+        vehicle,
+        frame,
+        autopilot: Autopilot::Rover,
+        defaults,
+        manual_mode: "MANUAL",
+        lateral_turns: false,
+        level_deg: 0.0,
+        sticks,
+        rov_modes: false,
+        mission: true,
+    }
+}
+
+#[test]
+fn rover_boat_skid_otter() {
+    matrix(
+        rover_case(
+            "otter.toml",
+            "Rover boat, skid steering",
+            &["rover.parm", "rover-skid.parm"],
+            BOAT,
+        ),
+        43,
+    );
+}
+
+#[test]
+fn rover_boat_skid_asv_twin() {
+    matrix(
+        rover_case(
+            "asv_twin.toml",
+            "Rover boat, skid steering",
+            &["rover.parm", "rover-skid.parm"],
+            BOAT,
+        ),
+        44,
+    );
+}
+
+#[test]
+fn rover_boat_steering_asv_rudder() {
+    matrix(
+        rover_case(
+            "asv_rudder.toml",
+            "Rover boat, steering + throttle",
+            &["rover.parm"],
+            BOAT,
+        ),
+        45,
+    );
+}
+
+#[test]
+fn rover_skid_rover_skid() {
+    matrix(
+        rover_case(
+            "rover_skid.toml",
+            "Rover skid steering",
+            &["rover.parm", "rover-skid.parm"],
+            ROVER,
+        ),
+        46,
+    );
+}
+
+#[test]
+fn rover_ackermann() {
+    matrix(
+        rover_case(
+            "rover_ackermann.toml",
+            "Rover steering + throttle",
+            &["rover.parm"],
+            ROVER,
+        ),
+        47,
+    );
+}
+
+#[test]
+fn rover_omni3() {
+    // ArduPilot's omni3 factors (lateral −1, 1, 1 against throttle 1, 0, 1 and steering −1,
+    // −1, 1) are not a pure sideways motion for any three equal Swedish wheels: they are 4/3
+    // of one plus 1/3 of the steering pattern, so in MANUAL (no yaw control; only MANUAL
+    // takes the lateral stick) the robot moves right in its own frame and also spins
+    // (105°/s measured at 60 % stick). The lateral check lets it turn.
+    let mut case = rover_case(
+        "rover_omni3.toml",
+        "Rover omni3 (FRAME_TYPE 1)",
+        &["rover.parm"],
+        OMNI,
+    );
+    case.lateral_turns = true;
+    matrix(case, 48);
+}
+
+#[test]
+fn rover_omnix_mecanum() {
+    matrix(
+        rover_case(
+            "rover_mecanum.toml",
+            "Rover omniX (FRAME_TYPE 2)",
+            &["rover.parm"],
+            OMNI,
+        ),
+        49,
+    );
+}
+
+#[test]
+fn rover_steering_pseudo_omni() {
+    matrix(
+        rover_case(
+            "rover_pseudo_omni.toml",
+            "Rover steering + throttle",
+            &["rover.parm"],
+            ROVER,
+        ),
+        50,
+    );
+}
+
+fn px4_case(
+    vehicle: &'static str,
+    frame: &'static str,
+    airframe: u32,
+    sticks: &'static [Stick],
+) -> Case {
+    Case {
+        vehicle,
+        frame,
+        autopilot: Autopilot::Px4 { airframe },
+        defaults: &[],
+        manual_mode: "MANUAL",
+        lateral_turns: false,
+        level_deg: 0.0,
+        sticks,
+        rov_modes: false,
+        mission: true,
+    }
+}
+
+#[test]
+fn px4_boat_1070_otter() {
+    matrix(px4_case("otter.toml", "PX4 1070 boat", 1070, BOAT), 11);
+}
+
+#[test]
+fn px4_boat_1070_asv_twin() {
+    matrix(px4_case("asv_twin.toml", "PX4 1070 boat", 1070, BOAT), 12);
+}
+
+#[test]
+fn px4_rover_1060_ackermann() {
+    matrix(
+        px4_case("rover_ackermann.toml", "PX4 1060 rover", 1060, ROVER),
+        13,
+    );
+}
+
+#[test]
+fn px4_rover_1061_skid() {
+    matrix(
+        px4_case(
+            "rover_skid.toml",
+            "PX4 1061 differential rover",
+            1061,
+            ROVER,
+        ),
+        14,
+    );
+}
+
+#[test]
+fn px4_rover_1060_asv_rudder() {
+    matrix(
+        px4_case(
+            "asv_rudder.toml",
+            "PX4 1060 (steering + throttle)",
+            1060,
+            BOAT,
+        ),
+        15,
+    );
+}
+
+#[test]
+fn px4_rover_1060_pseudo_omni() {
+    matrix(
+        px4_case("rover_pseudo_omni.toml", "PX4 1060 rover", 1060, ROVER),
+        16,
+    );
+}
