@@ -402,3 +402,53 @@ fn an_rov_pushing_up_at_the_surface_stays_in_the_water() {
     );
     assert!(b.velocity_body.norm() < 0.01, "and at rest there");
 }
+
+/// Steady yaw rate (rad/s) after 60 s at 80 % thrust with a small steering asymmetry `d`:
+/// differential thrust for the twin-thruster boats, rudder for asv_rudder.
+fn yaw_rate_under_asymmetry(name: &str, d: f64) -> f64 {
+    let mut sim = Simulation::new(load(name), 1000);
+    let idx = |n: &str| sim.vehicle.actuator_index(n);
+    match (
+        idx("port"),
+        idx("starboard"),
+        idx("thruster"),
+        idx("rudder"),
+    ) {
+        (Some(p), Some(s), _, _) => {
+            sim.set_command(p, 0.8 + d);
+            sim.set_command(s, 0.8 - d);
+        }
+        (_, _, Some(t), Some(r)) => {
+            sim.set_command(t, 0.8);
+            sim.set_command(r, d);
+        }
+        _ => panic!("{name}: no steering actuators"),
+    }
+    sim.advance(60_000_000);
+    sim.state.body.rates_body.z
+}
+
+#[test]
+fn boats_are_directionally_stable() {
+    // A boat that goes straight when nothing steers it, and turns in proportion to a small
+    // steering input — not one that spirals off on a 0.1 % asymmetry (Munk moments without
+    // the hull lift that balances them did that to the Otter and asv_twin).
+    for name in ["otter.toml", "asv_twin.toml", "asv_rudder.toml"] {
+        let small = yaw_rate_under_asymmetry(name, 0.001);
+        let ten_times = yaw_rate_under_asymmetry(name, 0.01);
+        println!(
+            "{name}: yaw rate {:.3}°/s at 0.1 % asymmetry, {:.3}°/s at 1 %",
+            small.to_degrees(),
+            ten_times.to_degrees()
+        );
+        assert!(
+            small.to_degrees().abs() < 2.0,
+            "{name} spirals: {small} rad/s"
+        );
+        let ratio = ten_times / small;
+        assert!(
+            (5.0..15.0).contains(&ratio),
+            "{name}: ten times the input gives {ratio:.1} times the yaw rate"
+        );
+    }
+}

@@ -34,13 +34,16 @@ fn n_max(vehicle: &str) -> f64 {
     }
 }
 
-/// otter.py's Otter: the catalogue's with the reference's two quirks put back (see
+/// otter.py's Otter (c717e073): the catalogue's with the reference's choices put back (see
 /// otter.toml): the payload's weight counted a second time on top of hydrostatics linearised
-/// about the equilibrium that already carries it, and the heave restoring force along the
-/// body's z axis, so that on the trimmed hull part of that weight pushes the craft forward.
+/// about the equilibrium that already carries it, the heave restoring force along the
+/// body's z axis, so that on the trimmed hull part of that weight pushes the craft forward,
+/// and the Munk moment in yaw.
 fn reference_otter() -> Vehicle {
     let text = std::fs::read_to_string(repo().join("params/vehicles/otter.toml")).unwrap();
-    let text = text.replace(
+    let zeroed = "added_mass_coriolis_zeroed = [[5, 0], [0, 5], [5, 1], [1, 5]]";
+    assert!(text.contains(zeroed));
+    let text = text.replace(zeroed, "").replace(
         "[hydrostatics]\n",
         "[hydrostatics]\nheave_force = \"body_axis\"\n",
     ) + "\n[[hydrostatics.unbalanced_weights]]\nmass_kg = 25.0\nposition_m = [0.05, 0.0, -0.35]\n";

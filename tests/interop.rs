@@ -56,6 +56,10 @@ struct Case {
     /// ROVs: ALT_HOLD for 15 s, STABILIZE at full forward.
     rov_modes: bool,
     mission: bool,
+    /// `--start` for marine-sitl (PX4's UUV cannot dive in MANUAL: it starts at depth).
+    start: Option<&'static str>,
+    /// PX4's UUV: the phases flown in OFFBOARD (attitude and body thrust), and a 15 s hold.
+    offboard: bool,
 }
 
 /// Kills its processes when the case ends, however it ends.
@@ -211,7 +215,7 @@ fn plan(case: &Case) -> Vec<String> {
     let mut args = Vec::new();
     let rov = case.autopilot == Autopilot::ArduSub
         || case.autopilot == (Autopilot::Px4 { airframe: 1022 });
-    if rov {
+    if case.autopilot == Autopilot::ArduSub {
         args.push("--phase".into());
         args.push("descend:8:0,0,-0.6,0".into());
     }
@@ -231,6 +235,10 @@ fn plan(case: &Case) -> Vec<String> {
         args.push(format!("{name}:{secs}:{sticks}"));
         args.push("--phase".into());
         args.push(format!("rest_{name}:4:0,0,0,0"));
+    }
+    if case.offboard {
+        args.push("--phase".into());
+        args.push("hold:15:0,0,0,0".into());
     }
     if case.rov_modes {
         let hold = if case.autopilot == Autopilot::ArduSub {
@@ -259,6 +267,20 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     let vehicle = load(case.vehicle);
     let home = vehicle.home;
     let stem = case.vehicle.trim_end_matches(".toml");
+    let available = match case.autopilot {
+        Autopilot::ArduSub | Autopilot::Rover => ardupilot_dir().is_some(),
+        Autopilot::Px4 { .. } => px4_dir().is_some(),
+    };
+    if !available {
+        eprintln!(
+            "skipped {} / {}: set ARDUPILOT_DIR to an ArduPilot tree built for SITL, PX4_BUILD_DIR to …/build/px4_sitl_default",
+            case.vehicle, case.frame
+        );
+        return Vec::new();
+    }
+    if !pymavlink_available("the interop matrix") {
+        return Vec::new();
+    }
     let scratch = std::env::temp_dir().join(format!(
         "marine-sitl-interop-{}-{instance}",
         std::process::id()
@@ -278,6 +300,9 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
         "--log-every".into(),
         "0.05".into(),
     ];
+    if let Some(start) = case.start {
+        sim_args.extend(["--start".into(), start.into()]);
+    }
     let (autopilot_cmd, connect, pilot_kind) = match case.autopilot {
         Autopilot::ArduSub | Autopilot::Rover => {
             let Some(ap) = ardupilot_dir() else {
@@ -350,6 +375,10 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
                 PX4_SPEEDUP.into(),
             ]);
             let mut cmd = Command::new(px4.join("bin/px4"));
+            // The pilot is a Python process on a shared machine: give its sticks 2 s of PX4
+            // time, not 0.5, before PX4 calls the radio lost (a harness setting, not the
+            // vehicle's: params/px4/ leaves it alone).
+            cmd.env("PX4_PARAM_COM_RC_LOSS_T", "2");
             cmd.env("PX4_SYS_AUTOSTART", airframe.to_string())
                 .env("PX4_SIM_HOST_ADDR", "127.0.0.1")
                 .env("PX4_HOME_LAT", home.lat_deg.to_string())
@@ -373,10 +402,6 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             (cmd, format!("udpout:127.0.0.1:{}", 18570 + instance), "px4")
         }
     };
-    if !pymavlink_available("the interop matrix") {
-        return Vec::new();
-    }
-
     let sim = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
         .args(&sim_args)
         .stdout(Stdio::null())
@@ -411,6 +436,9 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     if case.autopilot == (Autopilot::Px4 { airframe: 1022 }) {
         pilot.arg("--px4-uuv");
     }
+    if case.offboard {
+        pilot.arg("--offboard");
+    }
     if case.mission {
         let frame = LocalFrame::new(home);
         let wps: Vec<String> = SQUARE
@@ -444,10 +472,20 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             .unwrap_or_else(|| "never armed".into()),
     )];
     for stick in case.sticks {
-        rows.push(judge_stick(*stick, &flight, &truth, case.lateral_turns));
+        let mode = if case.offboard { "OFFBOARD" } else { "manual" };
+        rows.push(judge_stick(
+            *stick,
+            &flight,
+            &truth,
+            case.lateral_turns,
+            mode,
+        ));
     }
     if case.rov_modes {
         rows.extend(judge_rov_modes(&flight, &truth, case.level_deg));
+    }
+    if case.offboard {
+        rows.push(judge_hold(&flight, &truth));
     }
     if case.mission {
         rows.extend(judge_mission(&flight, &truth));
@@ -476,7 +514,13 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
 
 /// The motion of a stick phase, from 1 s after it starts (the vehicle answering) to its end,
 /// in the heading it had at the start.
-fn judge_stick(stick: Stick, flight: &Flight, truth: &Truth, lateral_turns: bool) -> Row {
+fn judge_stick(
+    stick: Stick,
+    flight: &Flight,
+    truth: &Truth,
+    lateral_turns: bool,
+    mode: &str,
+) -> Row {
     let name = match stick {
         Stick::Forward => "forward",
         Stick::TurnRight => "turn_right",
@@ -484,7 +528,7 @@ fn judge_stick(stick: Stick, flight: &Flight, truth: &Truth, lateral_turns: bool
         Stick::Up => "up",
         Stick::Down => "down",
     };
-    let label = format!("manual: {}", name.replace('_', " "));
+    let label = format!("{mode}: {}", name.replace('_', " "));
     let Some((a, b)) = flight.phase(name) else {
         return Row::new(&label, false, "phase not flown".into());
     };
@@ -610,10 +654,42 @@ fn judge_rov_modes(flight: &Flight, truth: &Truth, level_deg: f64) -> Vec<Row> {
     rows
 }
 
-/// The square from home, leg by leg as the autopilot reported its waypoints reached (the last
-/// four MISSION_ITEM_REACHED; ArduPilot also reports its home item 0): every waypoint
-/// reached and passed within 5 m, the track within 5 m of each leg, and the heading within
-/// 10° rms of each leg's bearing once 5 m past the corner (the turn).
+/// OFFBOARD with level attitude, the heading it had and no thrust: heading within 2°, roll and
+/// pitch within 3° for 15 s. (PX4 v1.16 has no depth loop for a UUV: the depth is reported.)
+fn judge_hold(flight: &Flight, truth: &Truth) -> Row {
+    let Some((a, b)) = flight.phase("hold") else {
+        return Row::new("OFFBOARD: holds heading, level", false, "not flown".into());
+    };
+    let w = truth.window(a, b);
+    let (i, j) = (w[0], w[w.len() - 1]);
+    let turned = (truth.psi[j] - truth.psi[i]).to_degrees();
+    let roll = w
+        .iter()
+        .map(|&k| truth.phi[k].abs())
+        .fold(0.0, f64::max)
+        .to_degrees();
+    let pitch = w
+        .iter()
+        .map(|&k| truth.theta[k].abs())
+        .fold(0.0, f64::max)
+        .to_degrees();
+    Row::new(
+        "OFFBOARD: holds heading, level",
+        turned.abs() <= 2.0 && roll <= 3.0 && pitch <= 3.0,
+        format!(
+            "heading {turned:+.2}°, roll ≤ {roll:.2}°, pitch ≤ {pitch:.2}° in {:.0} s; depth {:.2} → {:.2} m (no depth loop in PX4 v1.16)",
+            b - a,
+            truth.z[i],
+            truth.z[j]
+        ),
+    )
+}
+
+/// The square from home: every waypoint reported reached by the autopilot (the last four
+/// MISSION_ITEM_REACHED; ArduPilot also reports its home item 0) and passed within 5 m; the
+/// track within 5 m of the route (the legs as a polyline, so a corner the autopilot cuts by
+/// turning early is on it); and the heading within 10° rms of each leg's bearing over the
+/// leg's straight part (5 m past the corner to 5 m before the next one, where autopilots turn).
 fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
     let Some((a, b)) = flight.mission else {
         let seqs: Vec<u32> = flight.reached.iter().map(|r| r.0).collect();
@@ -624,58 +700,61 @@ fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
         )];
     };
     let n = SQUARE.len();
-    let times: Vec<f64> = flight
-        .reached
-        .iter()
-        .rev()
-        .take(n)
-        .rev()
-        .map(|r| r.1)
-        .collect();
-    if times.len() < n {
+    if flight.reached.len() < n {
         return vec![Row::new(
             "AUTO mission",
             false,
-            format!("{} waypoints reported", times.len()),
+            format!("{} waypoints reported", flight.reached.len()),
         )];
     }
-    let start = truth.window(a, a + 1.0);
-    let mut corner = Vector3::new(truth.x[start[0]], truth.y[start[0]], 0.0);
-    let (mut worst_track, mut worst_pass): (f64, f64) = (0.0, 0.0);
-    let mut closest = Vec::new();
-    let mut rms = Vec::new();
-    let mut leg_start = a;
-    for (k, (wn, we)) in SQUARE.iter().enumerate() {
-        let wp = Vector3::new(*wn, *we, 0.0);
-        let dir = (wp - corner).normalize();
-        let bearing = dir.y.atan2(dir.x);
-        let (mut sq, mut count) = (0.0, 0usize);
-        let mut near = f64::INFINITY;
-        for i in truth.window(leg_start, times[k]) {
-            let p = Vector3::new(truth.x[i], truth.y[i], 0.0);
-            let along = (p - corner).dot(&dir);
-            worst_track = worst_track.max(((p - corner) - dir * along).norm());
-            near = near.min((p - wp).norm());
-            if along > 5.0 {
-                let err = marine_sitl::math::unwrap_angle(0.0, truth.psi[i] - bearing);
-                sq += err * err;
-                count += 1;
-            }
+    let w = truth.window(a, b + 5.0);
+    let start = Vector3::new(truth.x[w[0]], truth.y[w[0]], 0.0);
+    let mut corners = vec![start];
+    corners.extend(SQUARE.iter().map(|(n, e)| Vector3::new(*n, *e, 0.0)));
+    // (distance to the leg, distance along it) of a point, for each leg.
+    let legs: Vec<(Vector3<f64>, Vector3<f64>, f64)> = corners
+        .windows(2)
+        .map(|c| {
+            let len = (c[1] - c[0]).norm();
+            (c[0], (c[1] - c[0]) / len, len)
+        })
+        .collect();
+    let mut worst_track: f64 = 0.0;
+    let mut closest = vec![f64::INFINITY; n];
+    let mut heading = vec![(0.0, 0usize); n];
+    for &i in &w {
+        let p = Vector3::new(truth.x[i], truth.y[i], 0.0);
+        for (k, c) in closest.iter_mut().enumerate() {
+            *c = c.min((p - corners[k + 1]).norm());
         }
-        // The closest pass may come just after the autopilot called it reached.
-        for i in truth.window(times[k], times[k] + 5.0) {
-            near = near.min((Vector3::new(truth.x[i], truth.y[i], 0.0) - wp).norm());
+        let (k, off, along) = legs
+            .iter()
+            .enumerate()
+            .map(|(k, (s, dir, len))| {
+                let along = (p - s).dot(dir).clamp(0.0, *len);
+                (k, (p - (s + dir * along)).norm(), along)
+            })
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .unwrap();
+        worst_track = worst_track.max(off);
+        let (_, dir, len) = legs[k];
+        if along > 5.0 && along < len - 5.0 {
+            let err = marine_sitl::math::unwrap_angle(0.0, truth.psi[i] - dir.y.atan2(dir.x));
+            heading[k].0 += err * err;
+            heading[k].1 += 1;
         }
-        closest.push(near);
-        worst_pass = worst_pass.max(near);
-        rms.push(if count > 0 {
-            (sq / count as f64).sqrt().to_degrees()
-        } else {
-            f64::NAN
-        });
-        corner = wp;
-        leg_start = times[k];
     }
+    let rms: Vec<f64> = heading
+        .iter()
+        .map(|(s, c)| {
+            if *c > 0 {
+                (s / *c as f64).sqrt().to_degrees()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let worst_pass = closest.iter().cloned().fold(0.0, f64::max);
     let worst_rms = rms.iter().cloned().fold(0.0, f64::max);
     let fmt = |v: &[f64]| {
         v.iter()
@@ -696,7 +775,7 @@ fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
         Row::new(
             "AUTO: track within 5 m",
             worst_track <= 5.0,
-            format!("worst {worst_track:.2} m off the legs"),
+            format!("worst {worst_track:.2} m off the route"),
         ),
         Row::new(
             "AUTO: heading within 10° rms",
@@ -739,6 +818,7 @@ const ROVER: &[Stick] = &[Forward, TurnRight];
 const OMNI: &[Stick] = &[Forward, TurnRight, Right];
 // Down before up: a buoyant ROV rises in the stabilised mode and may be at the surface.
 const ROV: &[Stick] = &[Forward, TurnRight, Right, Down, Up];
+const ROV_PX4: &[Stick] = &[Forward, TurnRight];
 
 #[test]
 fn ardusub_vectored_bluerov2() {
@@ -756,6 +836,8 @@ fn ardusub_vectored_bluerov2() {
             sticks: ROV,
             rov_modes: true,
             mission: false,
+            start: None,
+            offboard: false,
         },
         41,
     );
@@ -775,6 +857,8 @@ fn ardusub_vectored_6dof_bluerov2_heavy() {
             sticks: ROV,
             rov_modes: true,
             mission: false,
+            start: None,
+            offboard: false,
         },
         42,
     );
@@ -797,6 +881,8 @@ fn rover_case(
         sticks,
         rov_modes: false,
         mission: true,
+        start: None,
+        offboard: false,
     }
 }
 
@@ -925,6 +1011,8 @@ fn px4_case(
         sticks,
         rov_modes: false,
         mission: true,
+        start: None,
+        offboard: false,
     }
 }
 
@@ -978,4 +1066,24 @@ fn px4_rover_1060_pseudo_omni() {
         px4_case("rover_pseudo_omni.toml", "PX4 1060 rover", 1060, ROVER),
         16,
     );
+}
+
+#[test]
+fn px4_uuv_1022_bluerov2_heavy() {
+    // PX4 v1.16's UUV stack runs uuv_att_control alone, and commander treats a submarine as
+    // a rotary-wing vehicle, so every manual mode has its rate loop on: uuv_att_control's
+    // stick pass-through (manual without rates) and its attitude controller (rates without
+    // manual) are both skipped, and MANUAL, STABILIZED, ALTCTL and POSCTL drive nothing.
+    // OFFBOARD with attitude and body-thrust setpoints does: forward, turn, and a heading and
+    // attitude hold, from 5 m (nothing in PX4 v1.16 controls a UUV's depth).
+    let mut case = px4_case(
+        "bluerov2_heavy.toml",
+        "PX4 1022 BlueROV2 Heavy",
+        1022,
+        ROV_PX4,
+    );
+    case.mission = false;
+    case.start = Some("0,0,5");
+    case.offboard = true;
+    matrix(case, 17);
 }

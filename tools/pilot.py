@@ -15,10 +15,15 @@ positive; YAW right positive), held for SECONDS of the autopilot's time. Sticks 
 autopilot the way it takes them from a ground station:
   ardusub  MANUAL_CONTROL x, y = forward, lateral ×1000; z = 500 + 500·vertical; r = yaw ×1000
   rover    RC_CHANNELS_OVERRIDE ch1 steering, ch3 throttle, ch4 lateral (1500 ± 500)
-  px4      MANUAL_CONTROL x = forward, y = yaw (PX4 rovers and boats steer with the roll
-           stick), z = 500 + 500·vertical for UUVs or 500 + 500·forward for rovers and
-           boats (their throttle), r = yaw
+  px4      MANUAL_CONTROL z = 500 + 500·forward (the throttle: rovers' and boats' speed,
+           a UUV's forward thrust in MANUAL), y = yaw for rovers and boats (they steer
+           with the roll stick; a UUV's roll stick is its roll torque), r = yaw; x (a
+           UUV's pitch torque) 0. PX4 v1.16's UUV has no vertical or lateral stick in MANUAL.
 A --phase whose NAME starts with `mode=` switches mode first (e.g. `mode=ALT_HOLD:15:0,0,0,0`).
+
+--offboard flies the phases in PX4's OFFBOARD mode instead, with SET_ATTITUDE_TARGET: level,
+a heading that turns at 30°/s × YAW from where it was, and FORWARD thrust (PX4 v1.16's UUV can
+be driven no other way: in MANUAL and STABILIZED its attitude controller publishes nothing).
 
 Output lines (times are the autopilot's boot time in ms):
   armed T            phase NAME START END            mission_start T
@@ -26,6 +31,7 @@ Output lines (times are the autopilot's boot time in ms):
 Needs pymavlink (pip install -r tools/requirements.txt).
 """
 import argparse
+import math
 import os
 import sys
 import time
@@ -66,6 +72,11 @@ class Pilot:
         self.deadline = time.monotonic() + args.timeout
         self.reached = []
         self.last_heartbeat = 0.0
+        self.yaw = 0.0
+        # PX4 arms a UUV only with the throttle stick low ("Arming denied: high throttle").
+        self.arming_uuv = False
+        self.in_offboard = False
+        self.yaw_sp = 0.0
 
     def out(self, line):
         print(line, flush=True)
@@ -88,6 +99,8 @@ class Pilot:
                 t = msg.get_type()
                 if hasattr(msg, "time_boot_ms") and t in ("SYSTEM_TIME", "ATTITUDE", "GLOBAL_POSITION_INT"):
                     self.boot_ms = max(self.boot_ms, msg.time_boot_ms)
+                if t == "ATTITUDE":
+                    self.yaw = msg.yaw
                 if t == "STATUSTEXT":
                     self.out(f"# {self.kind}: {msg.text}")
                 if t == "MISSION_ITEM_REACHED":
@@ -110,8 +123,9 @@ class Pilot:
             ch[3] = int(1500 + 500 * lateral)
             m.mav.rc_channels_override_send(m.target_system, m.target_component, *ch)
         else:  # px4
-            throttle = vertical if self.args.px4_uuv else forward
-            m.mav.manual_control_send(m.target_system, int(1000 * forward), int(1000 * yaw),
+            roll = 0.0 if self.args.px4_uuv else yaw
+            throttle = -1.0 if self.arming_uuv else forward
+            m.mav.manual_control_send(m.target_system, 0, int(1000 * roll),
                                       int(500 + 500 * throttle), int(1000 * yaw), 0)
 
     def release_sticks(self):
@@ -143,13 +157,16 @@ class Pilot:
     def ensure_mode(self, name):
         """Asks for a mode until the autopilot's heartbeat shows it (AUTO waits for a position
         estimate, for example)."""
+        self.ensure_mode_with(self.release_sticks, name)
+
+    def ensure_mode_with(self, keep_alive, name):
         last_try = 0.0
         while True:
             self.check_time(f"mode {name}")
             if time.monotonic() - last_try > 2.0:
                 self.set_mode(name)
                 last_try = time.monotonic()
-            self.release_sticks()
+            keep_alive()
             for msg in self.pump(block=True):
                 if msg.get_type() == "HEARTBEAT" and msg.type != mavutil.mavlink.MAV_TYPE_GCS:
                     if self.current_mode_is(msg, name):
@@ -163,6 +180,7 @@ class Pilot:
 
     def arm(self, mode):
         last_try = 0.0
+        self.arming_uuv = self.kind == "px4" and self.args.px4_uuv
         while True:
             self.check_time("arming")
             self.sticks(0, 0, 0, 0)
@@ -174,10 +192,51 @@ class Pilot:
                 if msg.get_type() == "HEARTBEAT" and msg.type != mavutil.mavlink.MAV_TYPE_GCS:
                     armed = msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
                     if armed and self.current_mode_is(msg, mode):
+                        self.arming_uuv = False
                         self.out(f"armed {self.boot_ms}")
                         return
 
+    def attitude_target(self, yaw, forward):
+        """Level at `yaw` (rad) with `forward` thrust: PX4 puts a submarine's `thrust` on its
+        body x axis (MavlinkReceiver::fill_thrust)."""
+        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+        ignore_rates = 7
+        self.m.mav.set_attitude_target_send(
+            self.boot_ms, self.m.target_system, self.m.target_component, ignore_rates,
+            [cy, 0.0, 0.0, sy], 0.0, 0.0, 0.0, forward)
+
+    def offboard_phase(self, name, seconds, sticks):
+        forward, _lateral, _vertical, yaw_stick = sticks
+        if not self.in_offboard:
+            self.yaw_sp = self.yaw
+            # PX4 takes OFFBOARD only once setpoints are flowing.
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                self.attitude_target(self.yaw_sp, 0)
+                self.sticks(0, 0, 0, 0)
+                self.pump(block=True)
+            self.in_offboard = True
+            def keep_alive():
+                self.attitude_target(self.yaw_sp, 0)
+                self.sticks(0, 0, 0, 0)  # or PX4 takes the silence for a lost radio
+            self.ensure_mode_with(keep_alive, "OFFBOARD")
+        start = self.boot_ms
+        end = start + seconds * 1000.0
+        last, last_ms = 0.0, self.boot_ms
+        while self.boot_ms < end:
+            self.check_time(f"phase {name}")
+            if time.monotonic() - last > STICK_PERIOD_S:
+                self.yaw_sp += math.radians(30.0) * yaw_stick * (self.boot_ms - last_ms) / 1000.0
+                last_ms = self.boot_ms
+                self.attitude_target(self.yaw_sp, forward)
+                self.sticks(0, 0, 0, 0)
+                last = time.monotonic()
+            self.pump(block=True)
+        self.out(f"phase {name} {start} {self.boot_ms}")
+
     def phase(self, name, seconds, sticks):
+        if self.args.offboard:
+            return self.offboard_phase(name, seconds, sticks)
         if name.startswith("mode="):
             self.ensure_mode(name[len("mode="):])
         start = self.boot_ms
@@ -258,7 +317,8 @@ def main() -> int:
     p.add_argument("--mission", type=parse_mission, help="LAT,LON;LAT,LON;… flown in AUTO after the phases")
     p.add_argument("--mission-timeout", type=float, default=300.0, help="autopilot seconds for the mission")
     p.add_argument("--mission-first", action="store_true", help="fly the mission before the phases (from home)")
-    p.add_argument("--px4-uuv", action="store_true", help="PX4 UUV: throttle is the vertical stick")
+    p.add_argument("--px4-uuv", action="store_true", help="PX4 UUV: arm with the throttle low; no roll stick")
+    p.add_argument("--offboard", action="store_true", help="PX4: fly the phases in OFFBOARD (attitude + body thrust)")
     p.add_argument("--timeout", type=float, default=180.0, help="wall-clock seconds for everything")
     args = p.parse_args()
 
