@@ -11,12 +11,13 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 log=$(mktemp)
-cargo test --release --test interop -- --nocapture --test-threads=1 ${1:-} 2>&1 | tee "$log" | grep -E '^(INTEROP|test result|skipped)'
+# libtest may print "test NAME ... " in front of a case's first line: take rows from anywhere.
+cargo test --release --test interop -- --nocapture --test-threads=1 ${1:-} 2>&1 | tee "$log" | grep -oE '(INTEROP\|.*|test result.*|skipped.*)'
 echo
 printf '%-24s %-34s %-30s %-5s %s\n' vehicle autopilot check pass figures
-grep '^INTEROP|' "$log" | while IFS='|' read -r _ vehicle frame check pass figures; do
+grep -o 'INTEROP|.*' "$log" | while IFS='|' read -r _ vehicle frame check pass figures; do
   printf '%-24s %-34s %-30s %-5s %s\n' "$vehicle" "$frame" "$check" "$pass" "$figures"
 done
-failed=$(grep -c '^INTEROP|.*|FAIL|' "$log")
+failed=$(grep -o 'INTEROP|.*' "$log" | grep -c '|FAIL|')
 rm -f "$log"
 [ "$failed" -eq 0 ]
