@@ -142,6 +142,17 @@ impl Truth {
     fn position(&self, i: usize) -> Vector3<f64> {
         Vector3::new(self.x[i], self.y[i], self.z[i])
     }
+
+    /// The largest |roll| and |pitch| over these rows (°).
+    fn max_tilt_deg(&self, rows: &[usize]) -> (f64, f64) {
+        let max = |v: &[f64]| {
+            rows.iter()
+                .map(|&i| v[i].abs())
+                .fold(0.0, f64::max)
+                .to_degrees()
+        };
+        (max(&self.phi), max(&self.theta))
+    }
 }
 
 /// What the pilot printed: phases (name → start, end in s of the autopilot's clock), the
@@ -472,7 +483,11 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             .unwrap_or_else(|| "never armed".into()),
     )];
     for stick in case.sticks {
-        let mode = if case.offboard { "OFFBOARD" } else { "manual" };
+        let mode = if case.offboard {
+            "OFFBOARD"
+        } else {
+            case.manual_mode
+        };
         rows.push(judge_stick(
             *stick,
             &flight,
@@ -603,16 +618,7 @@ fn judge_rov_modes(flight: &Flight, truth: &Truth, level_deg: f64) -> Vec<Row> {
     match stab {
         Some((_, a, b)) => {
             let w = truth.window(*a, *b);
-            let roll = w
-                .iter()
-                .map(|&i| truth.phi[i].abs())
-                .fold(0.0, f64::max)
-                .to_degrees();
-            let pitch = w
-                .iter()
-                .map(|&i| truth.theta[i].abs())
-                .fold(0.0, f64::max)
-                .to_degrees();
+            let (roll, pitch) = truth.max_tilt_deg(&w);
             let d = truth.position(w[w.len() - 1]) - truth.position(w[0]);
             rows.push(Row::new(
                 "level at full forward",
@@ -629,16 +635,7 @@ fn judge_rov_modes(flight: &Flight, truth: &Truth, level_deg: f64) -> Vec<Row> {
     match flight.phase("mode=MANUAL") {
         Some((a, b)) => {
             let w = truth.window(a, b);
-            let roll = w
-                .iter()
-                .map(|&i| truth.phi[i].abs())
-                .fold(0.0, f64::max)
-                .to_degrees();
-            let pitch = w
-                .iter()
-                .map(|&i| truth.theta[i].abs())
-                .fold(0.0, f64::max)
-                .to_degrees();
+            let (roll, pitch) = truth.max_tilt_deg(&w);
             rows.push(Row::new(
                 "MANUAL 30 % forward: level",
                 roll <= 10.0 && pitch <= 10.0,
@@ -663,16 +660,7 @@ fn judge_hold(flight: &Flight, truth: &Truth) -> Row {
     let w = truth.window(a, b);
     let (i, j) = (w[0], w[w.len() - 1]);
     let turned = (truth.psi[j] - truth.psi[i]).to_degrees();
-    let roll = w
-        .iter()
-        .map(|&k| truth.phi[k].abs())
-        .fold(0.0, f64::max)
-        .to_degrees();
-    let pitch = w
-        .iter()
-        .map(|&k| truth.theta[k].abs())
-        .fold(0.0, f64::max)
-        .to_degrees();
+    let (roll, pitch) = truth.max_tilt_deg(&w);
     Row::new(
         "OFFBOARD: holds heading, level",
         turned.abs() <= 2.0 && roll <= 3.0 && pitch <= 3.0,
@@ -820,25 +808,37 @@ const OMNI: &[Stick] = &[Forward, TurnRight, Right];
 const ROV: &[Stick] = &[Forward, TurnRight, Right, Down, Up];
 const ROV_PX4: &[Stick] = &[Forward, TurnRight];
 
+/// An ROV on ArduSub: the sticks in STABILIZE (MANUAL has no heading hold, and the
+/// lateral stick yaws a vehicle whose thrusters are not quite symmetric fore and aft), then
+/// ALT_HOLD, full forward in STABILIZE, 30 % forward in MANUAL.
+fn ardusub_case(
+    vehicle: &'static str,
+    frame: &'static str,
+    defaults: &'static [&'static str],
+    level_deg: f64,
+) -> Case {
+    Case {
+        vehicle,
+        frame,
+        autopilot: Autopilot::ArduSub,
+        defaults,
+        manual_mode: "STABILIZE",
+        lateral_turns: false,
+        level_deg,
+        sticks: ROV,
+        rov_modes: true,
+        mission: false,
+        start: None,
+        offboard: false,
+    }
+}
+
 #[test]
 fn ardusub_vectored_bluerov2() {
+    // Wu's light surge damping lets it reach 1.4 m/s at half thrust; it pitches 3.9° speeding
+    // up (the Heavy's 3° is the physics issue's target for the Heavy).
     matrix(
-        Case {
-            vehicle: "bluerov2.toml",
-            frame: "ArduSub vectored",
-            autopilot: Autopilot::ArduSub,
-            defaults: &["sub.parm"],
-            manual_mode: "STABILIZE",
-            lateral_turns: false,
-            // Wu's light surge damping lets it reach 1.4 m/s at half thrust; it pitches 3.9°
-            // speeding up.
-            level_deg: 5.0,
-            sticks: ROV,
-            rov_modes: true,
-            mission: false,
-            start: None,
-            offboard: false,
-        },
+        ardusub_case("bluerov2.toml", "ArduSub vectored", &["sub.parm"], 5.0),
         41,
     );
 }
@@ -846,20 +846,12 @@ fn ardusub_vectored_bluerov2() {
 #[test]
 fn ardusub_vectored_6dof_bluerov2_heavy() {
     matrix(
-        Case {
-            vehicle: "bluerov2_heavy.toml",
-            frame: "ArduSub vectored_6dof",
-            autopilot: Autopilot::ArduSub,
-            defaults: &["sub.parm", "sub-6dof.parm"],
-            manual_mode: "STABILIZE",
-            lateral_turns: false,
-            level_deg: 3.0,
-            sticks: ROV,
-            rov_modes: true,
-            mission: false,
-            start: None,
-            offboard: false,
-        },
+        ardusub_case(
+            "bluerov2_heavy.toml",
+            "ArduSub vectored_6dof",
+            &["sub.parm", "sub-6dof.parm"],
+            3.0,
+        ),
         42,
     );
 }
@@ -1001,18 +993,8 @@ fn px4_case(
     sticks: &'static [Stick],
 ) -> Case {
     Case {
-        vehicle,
-        frame,
         autopilot: Autopilot::Px4 { airframe },
-        defaults: &[],
-        manual_mode: "MANUAL",
-        lateral_turns: false,
-        level_deg: 0.0,
-        sticks,
-        rov_modes: false,
-        mission: true,
-        start: None,
-        offboard: false,
+        ..rover_case(vehicle, frame, &[], sticks)
     }
 }
 
