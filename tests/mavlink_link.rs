@@ -9,7 +9,7 @@ use marine_sitl::link::hil_runner::{serve, ClockOptions};
 use marine_sitl::link::transport::{LinkSpec, Transport};
 use marine_sitl::sensors::{MagneticModel, SensorSuite};
 use marine_sitl::Simulation;
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};

@@ -394,7 +394,7 @@ fn a_rover_drives_over_the_ardupilot_link() {
 fn a_rover_drives_over_mavlink_hil_with_px4_controls() {
     use marine_sitl::link::hil::HilSession;
     use marine_sitl::sensors::SensorSuite;
-    use mavlink::dialects::common::*;
+    use mavlink::dialects::ardupilotmega::*;
     let mut sim = Simulation::new(load("rover_ackermann.toml"), 1000);
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
     let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);

@@ -4,6 +4,7 @@ mod bench;
 mod check;
 mod run;
 mod run_mavlink;
+mod side_channel;
 mod status;
 pub use check::report as check_report;
 mod simulate;
@@ -56,8 +57,13 @@ pub enum CliError {
     },
 }
 
-/// Loads a vehicle file and, with `--start N,E,D[,YAW_DEG]`, places the vehicle there.
-fn load_placed(path: &std::path::Path, start: Option<&str>) -> Result<crate::Vehicle, CliError> {
+/// Loads a vehicle file and, with `--start N,E,D[,YAW_DEG]`, places the vehicle there; with
+/// `--current SPEED,DIR_DEG`, replaces the file's current.
+fn load_placed(
+    path: &std::path::Path,
+    start: Option<&str>,
+    current: Option<&str>,
+) -> Result<crate::Vehicle, CliError> {
     let mut vehicle = crate::config::load_vehicle(path)?;
     if let Some(text) = start {
         let start: crate::start::Start = text.parse().map_err(CliError::Usage)?;
@@ -65,7 +71,36 @@ fn load_placed(path: &std::path::Path, start: Option<&str>) -> Result<crate::Veh
             .place(&start)
             .map_err(|e| CliError::Usage(format!("--start {text}: {e}")))?;
     }
+    if let Some(text) = current {
+        vehicle.environment.current_ned = parse_current(text).map_err(CliError::Usage)?;
+    }
     Ok(vehicle)
+}
+
+/// `SPEED,DIR_DEG`: m/s (zero or more) and the compass direction the water flows toward.
+fn parse_current(text: &str) -> Result<nalgebra::Vector3<f64>, String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [speed, direction] = parts.as_slice() else {
+        return Err(format!(
+            "--current {text}: expected SPEED,DIR_DEG (m/s, and the direction it flows toward)"
+        ));
+    };
+    let number = |s: &str, what: &str| {
+        s.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("--current {text}: {what} `{s}` is not a number"))
+    };
+    let speed = number(speed, "speed")?;
+    let direction = number(direction, "direction")?;
+    if speed < 0.0 {
+        return Err(format!(
+            "--current {text}: the speed must not be negative (give the direction it flows toward)"
+        ));
+    }
+    Ok(crate::physics::Environment::current_toward(
+        speed, direction,
+    ))
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {

@@ -1,5 +1,6 @@
 //! `marine-sitl run`: serve an autopilot in lockstep.
 
+use super::side_channel::Companion;
 use super::status::StatusLine;
 use super::CliError;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
@@ -25,6 +26,16 @@ pub struct RunArgs {
     /// attitude its weight and buoyancy give it, a rover on the ground (D = 0).
     #[arg(long, value_name = "N,E,D[,YAW_DEG]", allow_hyphen_values = true)]
     pub start: Option<String>,
+    /// A constant current instead of the file's: SPEED (m/s), flowing toward DIR_DEG
+    /// (0 north, 90 east).
+    #[arg(long, value_name = "SPEED,DIR_DEG")]
+    pub current: Option<String>,
+    /// ArduPilot link: also connect to one of the same ArduPilot's MAVLink ports and send it
+    /// what the vehicle file's DVL and acoustic positioning measure (VISION_POSITION_DELTA,
+    /// DISTANCE_SENSOR, GPS_INPUT): `tcp:HOST:PORT` (SITL's SERIAL1 is tcp:127.0.0.1:5762),
+    /// `udpin:HOST:PORT` (ArduPilot `--serial1 udpclient:HOST:PORT`) or `udpout:HOST:PORT`.
+    #[arg(long, value_name = "ADDR")]
+    pub ardupilot_mavlink: Option<String>,
     /// UDP port to bind (default 9002 + 10·instance).
     #[arg(long)]
     pub port: Option<u16>,
@@ -55,10 +66,10 @@ pub struct RunArgs {
     /// MAVLink: longest wait for an actuator reply in lockstep (ms).
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_timeout_ms: f64,
-    /// MAVLink: seed of the sensor noise (the same seed gives the same run).
+    /// MAVLink and the side channel: seed of the sensor noise (the same seed gives the same run).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// MAVLink: exact sensor readings, no noise or bias.
+    /// MAVLink and the side channel: exact sensor readings, no noise or bias.
     #[arg(long)]
     pub no_noise: bool,
 }
@@ -139,7 +150,11 @@ impl RunOutputs {
 
 /// Loads the vehicle and prepares the simulation and outputs every link uses.
 pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
-    let vehicle = super::load_placed(&args.vehicle, args.start.as_deref())?;
+    let vehicle = super::load_placed(
+        &args.vehicle,
+        args.start.as_deref(),
+        args.current.as_deref(),
+    )?;
     let sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
     let outputs = RunOutputs::new(args, &sim)?;
     Ok((sim, outputs))
@@ -153,6 +168,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         )));
     }
     if args.link.starts_with("mavlink:") {
+        if args.ardupilot_mavlink.is_some() {
+            return Err(CliError::Usage(
+                "--ardupilot-mavlink goes with the ArduPilot JSON link; on the MAVLink HIL link the DVL travels in ODOMETRY".into(),
+            ));
+        }
         return super::run_mavlink::run(args);
     }
     if args.link != "ardupilot" {
@@ -176,6 +196,15 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         path: PathBuf::from(&addr),
         source,
     };
+    let mut companion = match &args.ardupilot_mavlink {
+        None => None,
+        Some(text) => Some(Companion::open(
+            text,
+            &args.vehicle,
+            &sim,
+            (!args.no_noise).then_some(args.seed),
+        )?),
+    };
     let mut server = ArduPilotServer::bind(&addr).map_err(io_err)?;
     let local = server.local_addr().map_err(io_err)?;
 
@@ -184,6 +213,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         "marine-sitl: {} — waiting for ArduPilot on {local} (JSON backend; start it with --model JSON)",
         sim.vehicle.name
     ));
+    if let Some(c) = &companion {
+        out.status.event(&format!(
+            "side channel: DVL and positioning over MAVLink, {}",
+            c.describe()
+        ));
+    }
     let started = Instant::now();
     let mut reported_errors = 0;
     let mut peer = None;
@@ -225,8 +260,15 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         if kind.is_some() {
             out.after_step(&sim)?;
         }
+        if let Some(c) = companion.as_mut() {
+            c.tick(&sim, kind.is_some(), &mut out.status);
+        }
+        if !out.status.due() {
+            continue;
+        }
+        let stats = &server.link.stats;
         let counters = format!(
-            "frames {} dup {} miss {}{}",
+            "frames {} dup {} miss {}{}{}",
             stats.frames,
             stats.duplicates,
             stats.missed,
@@ -234,7 +276,10 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 format!(" bad {}", stats.malformed)
             } else {
                 String::new()
-            }
+            },
+            companion
+                .as_ref()
+                .map_or(String::new(), |c| format!("  {}", c.summary()))
         );
         out.status.update(&sim, stats.frames, &counters);
     }

@@ -38,6 +38,10 @@ pub struct SimulateArgs {
     /// attitude its weight and buoyancy give it, a rover on the ground (D = 0).
     #[arg(long, value_name = "N,E,D[,YAW_DEG]", allow_hyphen_values = true)]
     pub start: Option<String>,
+    /// A constant current instead of the file's: SPEED (m/s), flowing toward DIR_DEG
+    /// (0 north, 90 east).
+    #[arg(long, value_name = "SPEED,DIR_DEG")]
+    pub current: Option<String>,
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -144,7 +148,11 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
-    let vehicle = super::load_placed(&args.vehicle, args.start.as_deref())?;
+    let vehicle = super::load_placed(
+        &args.vehicle,
+        args.start.as_deref(),
+        args.current.as_deref(),
+    )?;
     let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
     let windows = args
         .set

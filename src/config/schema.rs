@@ -799,6 +799,111 @@ pub struct SensorsSection {
     pub magnetometer: MagnetometerSection,
     #[serde(default)]
     pub barometer: BarometerSection,
+    /// A Doppler velocity log looking down (Water Linked A50 class): VISION_POSITION_DELTA
+    /// and DISTANCE_SENSOR on the ArduPilot side channel, ODOMETRY on the HIL link.
+    pub dvl: Option<DvlSection>,
+    /// Acoustic positioning from a topside array (Water Linked Underwater GPS class):
+    /// GPS_INPUT fixes under water on the ArduPilot side channel.
+    pub acoustic: Option<AcousticSection>,
+}
+
+/// The DVL's defaults are the Water Linked DVL A50's data sheet (altitude 0.05–50 m,
+/// velocity up to ±3 m/s, 2–15 Hz) and what BlueOS's A50 driver does (8 Hz: its default
+/// `time_delta_usec` is 125 000).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DvlSection {
+    /// Velocity reports per second (Hz).
+    #[serde(default = "d_dvl_rate")]
+    pub rate_hz: f64,
+    /// The transducer's place (m, FRD from CO). Its axes are the body's (mounted looking down).
+    #[serde(default)]
+    pub position_m: [f64; 3],
+    /// Bottom lock only between these altitudes above the seafloor (m, along the DVL's axis).
+    #[serde(default = "d_dvl_min_alt")]
+    pub min_altitude_m: f64,
+    #[serde(default = "d_dvl_max_alt")]
+    pub max_altitude_m: f64,
+    /// Bottom lock only while the DVL's axis is within this angle of the vertical (deg).
+    #[serde(default = "d_dvl_tilt")]
+    pub max_tilt_deg: f64,
+    /// Bottom lock only below this speed over the ground (m/s).
+    #[serde(default = "d_dvl_speed")]
+    pub max_velocity_m_s: f64,
+    /// White noise on each velocity report, 1σ per axis (m/s); also the figure of merit the
+    /// DVL reports, from which the confidence is made.
+    #[serde(default = "d_dvl_noise")]
+    pub velocity_noise_m_s: f64,
+    /// A constant velocity bias (m/s, DVL axes): a misaligned or miscalibrated head.
+    #[serde(default)]
+    pub velocity_bias_m_s: [f64; 3],
+}
+
+fn d_dvl_rate() -> f64 {
+    8.0
+}
+fn d_dvl_min_alt() -> f64 {
+    0.05
+}
+fn d_dvl_max_alt() -> f64 {
+    50.0
+}
+fn d_dvl_tilt() -> f64 {
+    30.0
+}
+fn d_dvl_speed() -> f64 {
+    3.0
+}
+fn d_dvl_noise() -> f64 {
+    0.005
+}
+
+/// The defaults are the Water Linked Underwater GPS G2's (1–4 Hz fixes, 300 m range) with a
+/// metre of noise and half a second of latency, what its BlueOS extension passes on.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AcousticSection {
+    /// Fixes per second (Hz).
+    #[serde(default = "d_ac_rate")]
+    pub rate_hz: f64,
+    /// Horizontal position error of a fix, 1σ per axis (m), independent from fix to fix.
+    #[serde(default = "d_ac_noise")]
+    pub noise_m: f64,
+    /// Time from the vehicle being where a fix says to the fix reaching the autopilot (s).
+    #[serde(default = "d_ac_latency")]
+    pub latency_s: f64,
+    /// Fixes only within this slant range of the topside array (m).
+    #[serde(default = "d_ac_range")]
+    pub max_range_m: f64,
+    /// Fixes only with the locator at least this deep (m): nearer the surface the acoustic
+    /// paths bounce off it.
+    #[serde(default = "d_ac_min_depth")]
+    pub min_depth_m: f64,
+    /// The topside receiver array (m, NED from home).
+    #[serde(default = "d_ac_topside")]
+    pub topside_ned_m: [f64; 3],
+    /// The locator on the vehicle (m, FRD from CO).
+    #[serde(default)]
+    pub locator_m: [f64; 3],
+}
+
+fn d_ac_rate() -> f64 {
+    2.0
+}
+fn d_ac_noise() -> f64 {
+    1.0
+}
+fn d_ac_latency() -> f64 {
+    0.5
+}
+fn d_ac_range() -> f64 {
+    300.0
+}
+fn d_ac_min_depth() -> f64 {
+    1.0
+}
+fn d_ac_topside() -> [f64; 3] {
+    [0.0, 0.0, 2.0]
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -274,6 +274,8 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         ..at_rest
     };
 
+    check_sensors(&c, &file.sensors)?;
+
     Ok(Vehicle {
         name: file.vehicle.name.clone(),
         description: file.vehicle.description.clone(),
@@ -906,4 +908,49 @@ fn build_wheeled(c: &Checker, file: &VehicleFile) -> Result<WheeledRobot, Config
             "the wheel geometry gives a singular kinematic matrix",
         )
     })
+}
+
+/// The DVL and acoustic positioning: rates the links can keep, ranges that are ranges.
+fn check_sensors(c: &Checker, s: &SensorsSection) -> Result<(), ConfigError> {
+    if let Some(d) = &s.dvl {
+        let rate = c.positive("sensors.dvl.rate_hz", d.rate_hz)?;
+        if rate > 100.0 {
+            return Err(c.invalid("sensors.dvl.rate_hz", format!("{rate} Hz: at most 100")));
+        }
+        c.vec3("sensors.dvl.position_m", d.position_m)?;
+        let min = c.non_negative("sensors.dvl.min_altitude_m", d.min_altitude_m)?;
+        let max = c.positive("sensors.dvl.max_altitude_m", d.max_altitude_m)?;
+        if max <= min {
+            return Err(c.invalid(
+                "sensors.dvl.max_altitude_m",
+                format!("{max} m is not above min_altitude_m = {min} m"),
+            ));
+        }
+        let tilt = c.positive("sensors.dvl.max_tilt_deg", d.max_tilt_deg)?;
+        if tilt >= 90.0 {
+            return Err(c.invalid("sensors.dvl.max_tilt_deg", format!("{tilt}°: below 90")));
+        }
+        c.positive("sensors.dvl.max_velocity_m_s", d.max_velocity_m_s)?;
+        c.non_negative("sensors.dvl.velocity_noise_m_s", d.velocity_noise_m_s)?;
+        c.vec3("sensors.dvl.velocity_bias_m_s", d.velocity_bias_m_s)?;
+    }
+    if let Some(a) = &s.acoustic {
+        let rate = c.positive("sensors.acoustic.rate_hz", a.rate_hz)?;
+        if rate > 20.0 {
+            return Err(c.invalid("sensors.acoustic.rate_hz", format!("{rate} Hz: at most 20")));
+        }
+        c.non_negative("sensors.acoustic.noise_m", a.noise_m)?;
+        let latency = c.non_negative("sensors.acoustic.latency_s", a.latency_s)?;
+        if latency > 10.0 {
+            return Err(c.invalid(
+                "sensors.acoustic.latency_s",
+                format!("{latency} s: at most 10"),
+            ));
+        }
+        c.positive("sensors.acoustic.max_range_m", a.max_range_m)?;
+        c.non_negative("sensors.acoustic.min_depth_m", a.min_depth_m)?;
+        c.vec3("sensors.acoustic.topside_ned_m", a.topside_ned_m)?;
+        c.vec3("sensors.acoustic.locator_m", a.locator_m)?;
+    }
+    Ok(())
 }

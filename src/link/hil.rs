@@ -3,7 +3,8 @@
 //!
 //! Out: HIL_SENSOR every sensor step (4 ms; accel and gyro always, mag at 100 Hz, baro at
 //! 50 Hz, `fields_updated` exactly per group), HIL_GPS at 5 Hz (no fix under water),
-//! HIL_STATE_QUATERNION at the rate asked (default 50 Hz), ODOMETRY for underwater vehicles,
+//! HIL_STATE_QUATERNION at the rate asked (default 50 Hz), ODOMETRY for underwater vehicles
+//! (the truth at 50 Hz, or the DVL's reports when the vehicle file has `[sensors.dvl]`),
 //! DISTANCE_SENSOR, SCALED_PRESSURE2 and a HEARTBEAT. In: HIL_ACTUATOR_CONTROLS,
 //! SERVO_OUTPUT_RAW, SET_MESSAGE_INTERVAL (answered with COMMAND_ACK), HEARTBEAT.
 
@@ -11,9 +12,9 @@ use super::channels::{apply_pwm, PwmMapKind};
 use super::mavlink_codec::{MavDecoder, MavEncoder};
 use super::ranging::downward_range;
 use crate::config::schema::VehicleKind;
-use crate::sensors::SensorSuite;
+use crate::sensors::{DvlPing, DvlReport, Every, SensorSuite};
 use crate::sim::{Kinematics, Simulation};
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use nalgebra::Vector3;
 
 /// HIL_SENSOR period: PX4's clock advances by this much per message.
@@ -24,48 +25,6 @@ const FIELDS_ACCEL: u32 = 0x7;
 const FIELDS_GYRO: u32 = 0x38;
 const FIELDS_MAG: u32 = 0x1C0;
 const FIELDS_BARO: u32 = 0x200 | 0x800 | 0x1000;
-
-/// A periodic output: due when the time reaches `next_us`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Every {
-    default_us: u64,
-    interval_us: u64,
-    next_us: u64,
-}
-
-impl Every {
-    fn new(interval_us: u64) -> Self {
-        Self {
-            default_us: interval_us,
-            interval_us,
-            next_us: 0,
-        }
-    }
-
-    fn due(&mut self, t_us: u64) -> bool {
-        if self.interval_us == 0 || t_us < self.next_us {
-            return false;
-        }
-        // Keep the phase; after a stall, resume from now rather than bursting.
-        self.next_us += self.interval_us;
-        if self.next_us <= t_us {
-            self.next_us = t_us + self.interval_us;
-        }
-        true
-    }
-
-    /// SET_MESSAGE_INTERVAL semantics: −1 disables, 0 restores the default, else µs.
-    fn set(&mut self, interval_us: f32) {
-        self.interval_us = if interval_us < 0.0 {
-            0
-        } else if interval_us == 0.0 {
-            self.default_us
-        } else {
-            interval_us as u64
-        };
-        self.next_us = 0;
-    }
-}
 
 /// What the session has seen and done, for the status line and tests.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -111,6 +70,7 @@ pub struct HilSession {
 impl HilSession {
     pub fn new(sensors: SensorSuite, kind: VehicleKind, utc_at_zero_us: u64) -> Self {
         let submerged = kind == VehicleKind::Submerged;
+        let has_dvl = sensors.dvl.is_some();
         Self {
             encoder: MavEncoder::new(1, 51),
             decoder: MavDecoder::new(),
@@ -120,8 +80,10 @@ impl HilSession {
             baro: Every::new(20_000),
             gps: Every::new(200_000),
             state_quaternion: Every::new(20_000),
-            // PX4's UUV airframes navigate on external vision: ODOMETRY for what dives.
-            odometry: Every::new(if submerged { 20_000 } else { 0 }),
+            // PX4's UUV airframes navigate on external vision: ODOMETRY for what dives —
+            // the truth, as a tank's motion capture would give it, unless the vehicle has a
+            // DVL, whose reports then are the ODOMETRY (see `dvl_odometry_message`).
+            odometry: Every::new(if submerged && !has_dvl { 20_000 } else { 0 }),
             distance: Every::new(50_000),
             pressure: Every::new(100_000),
             heartbeat: Every::new(1_000_000),
@@ -157,7 +119,7 @@ impl HilSession {
             &mut self.pressure,
             &mut self.heartbeat,
         ] {
-            e.next_us = 0;
+            e.restart();
         }
     }
 
@@ -310,6 +272,10 @@ impl HilSession {
             let msg = odometry_message(&k);
             self.encoder.encode(&msg, &mut self.out);
         }
+        if let Some(DvlPing::Lock(r)) = self.sensors.dvl.as_mut().and_then(|d| d.poll(&k)) {
+            let msg = dvl_odometry_message(&r);
+            self.encoder.encode(&msg, &mut self.out);
+        }
         if self.distance.due(t) {
             let range = downward_range(&k, sim.vehicle.floor_z(), 50.0);
             let msg = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
@@ -459,6 +425,38 @@ fn odometry_message(k: &Kinematics) -> MavMessage {
         reset_counter: 0,
         estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_VISION,
         quality: 100,
+    })
+}
+
+/// A DVL's report as ODOMETRY: velocity over the ground in body FRD with its variance, and
+/// nothing else (position, attitude and rates NaN: PX4 takes only what is finite). Sent only
+/// with bottom lock, at the DVL's rate, as a DVL driver for PX4 would.
+fn dvl_odometry_message(r: &DvlReport) -> MavMessage {
+    let nan = f32::NAN;
+    let variance = (r.fom_m_s * r.fom_m_s).max(1e-6) as f32;
+    let mut velocity_covariance = [nan; 21];
+    for d in [0usize, 6, 11] {
+        velocity_covariance[d] = variance;
+    }
+    MavMessage::ODOMETRY(ODOMETRY_DATA {
+        time_usec: r.time_us,
+        x: nan,
+        y: nan,
+        z: nan,
+        q: [nan; 4],
+        vx: r.velocity.x as f32,
+        vy: r.velocity.y as f32,
+        vz: r.velocity.z as f32,
+        rollspeed: nan,
+        pitchspeed: nan,
+        yawspeed: nan,
+        pose_covariance: [nan; 21],
+        velocity_covariance,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_FRD,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        reset_counter: 0,
+        estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_VISION,
+        quality: r.confidence_percent().round() as i8,
     })
 }
 

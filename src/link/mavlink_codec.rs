@@ -1,8 +1,9 @@
 //! MAVLink framing on a byte stream: MAVLink 2 out; MAVLink 1 and 2 in. Messages are the
-//! `mavlink` crate's (common dialect); the framing is ours so that every frame with a bad
+//! `mavlink` crate's ardupilotmega dialect (ArduPilot's: common and its own messages, such as
+//! VISION_POSITION_DELTA); the framing is ours so that every frame with a bad
 //! checksum or payload is counted (the crate's reader skips them silently).
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
 
 const STX_V1: u8 = 0xFE;
@@ -26,6 +27,11 @@ impl MavEncoder {
             },
             raw: MAVLinkV2MessageRaw::new(),
         }
+    }
+
+    /// Joins another system (a companion takes its autopilot's system id).
+    pub fn set_system_id(&mut self, system_id: u8) {
+        self.header.system_id = system_id.into();
     }
 
     /// Appends one frame to `out`.
@@ -56,7 +62,7 @@ pub struct DecoderStats {
     pub frames: u64,
     pub bad_checksum: u64,
     pub bad_payload: u64,
-    /// Frames of messages outside the common dialect (skipped, not errors).
+    /// Frames of messages outside the ardupilotmega dialect (skipped, not errors).
     pub unknown: u64,
     /// Bytes skipped between frames.
     pub junk_bytes: u64,

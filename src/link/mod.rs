@@ -3,9 +3,11 @@
 //! hydrodynamics (it only calls [`crate::sim::Simulation`]).
 
 pub mod ardupilot;
+pub mod ardupilot_mavlink;
 pub mod channels;
 pub mod hil;
 pub mod hil_runner;
 pub mod mavlink_codec;
+pub mod peer_socket;
 pub mod ranging;
 pub mod transport;

@@ -33,6 +33,12 @@ impl Default for Environment {
 }
 
 impl Environment {
+    /// A current of `speed` (m/s) flowing toward `direction_deg` (0 north, 90 east), level.
+    pub fn current_toward(speed: f64, direction_deg: f64) -> Vector3<f64> {
+        let d = direction_deg.to_radians();
+        Vector3::new(speed * d.cos(), speed * d.sin(), 0.0)
+    }
+
     /// Absolute pressure at a NED depth z (Pa): the atmosphere plus ρ·g·z below the surface;
     /// above it, the barometric formula (≈ 12 Pa/m near sea level).
     pub fn pressure_at(&self, z_ned: f64) -> f64 {

@@ -1,10 +1,17 @@
-//! Sensor models: what an autopilot's IMU, compass, barometer, GPS and depth sensor read,
-//! from the simulation's truth. Noise is seeded (`--seed`) so a run reproduces bit for bit;
-//! `--no-noise` gives the truth exactly. Knows nothing of MAVLink: links encode the samples.
+//! Sensor models: what an autopilot's IMU, compass, barometer, GPS and depth sensor read, and
+//! what a DVL and an acoustic positioning system report, from the simulation's truth. Noise is
+//! seeded (`--seed`) so a run reproduces bit for bit; `--no-noise` gives the truth exactly.
+//! Knows nothing of MAVLink: links encode the samples.
 
+mod acoustic;
+mod dvl;
+mod every;
 mod magnetic;
 mod noise;
 
+pub use acoustic::{AcousticFix, AcousticOutcome, AcousticPositioning};
+pub use dvl::{Dvl, DvlPing, DvlReport, NoLock};
+pub use every::Every;
 pub use magnetic::{today_utc, MagneticModel};
 pub use noise::Noise;
 
@@ -56,6 +63,9 @@ pub struct SensorSuite {
     /// The GPS position error now (NED, m) and when it was last drawn (µs).
     gps_error: Vector3<f64>,
     gps_error_time_us: Option<u64>,
+    /// The file's DVL and acoustic positioning, if it has them.
+    pub dvl: Option<Dvl>,
+    pub acoustic: Option<AcousticPositioning>,
 }
 
 /// White noise on top of the GPS's wandering error (m, 1σ): a receiver's fix-to-fix jitter.
@@ -68,9 +78,20 @@ impl SensorSuite {
         home: GeoPoint,
         environment: Environment,
         magnetic: MagneticModel,
-        noise: Noise,
+        mut noise: Noise,
     ) -> Self {
+        // Their own noise streams: the IMU, compass, barometer and GPS draw as without them.
+        let dvl = config
+            .dvl
+            .as_ref()
+            .map(|d| Dvl::new(d, environment.seafloor_depth, noise.fork(0xD71)));
+        let acoustic = config
+            .acoustic
+            .as_ref()
+            .map(|a| AcousticPositioning::new(a, noise.fork(0xAC0)));
         Self {
+            dvl,
+            acoustic,
             baro_noise_pa: config.barometer.noise_for(kind),
             config,
             frame: LocalFrame::new(home),
@@ -86,6 +107,11 @@ impl SensorSuite {
 
     pub fn frame(&self) -> &LocalFrame {
         &self.frame
+    }
+
+    /// The vehicle file's `[sensors]`.
+    pub fn config(&self) -> &SensorsSection {
+        &self.config
     }
 
     /// IMU at CO: white noise of the configured density at the sample rate, plus a bias that

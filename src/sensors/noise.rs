@@ -21,6 +21,19 @@ impl Noise {
         Self { rng: None }
     }
 
+    /// An independent stream for another sensor, seeded from this one (none from none), so
+    /// that adding a sensor to a file leaves the others' noise as it was.
+    pub fn fork(&mut self, salt: u64) -> Noise {
+        match &self.rng {
+            Some(rng) => {
+                let mut copy = rng.clone();
+                let seed: u64 = rand::Rng::random(&mut copy);
+                Noise::seeded(seed ^ salt)
+            }
+            None => Noise::none(),
+        }
+    }
+
     pub fn scalar(&mut self, sigma: f64) -> f64 {
         match &mut self.rng {
             Some(rng) if sigma > 0.0 => {
