@@ -95,7 +95,9 @@ class Pilot:
         msgs = []
         msg = self.m.recv_match(blocking=block, timeout=0.01)
         while msg is not None:
-            if msg.get_srcSystem() == self.m.target_system:
+            ours = msg.get_srcSystem() == self.m.target_system and (
+                msg.get_type() != "HEARTBEAT" or msg.get_srcComponent() == self.m.target_component)
+            if ours:
                 t = msg.get_type()
                 if hasattr(msg, "time_boot_ms") and t in ("SYSTEM_TIME", "ATTITUDE", "GLOBAL_POSITION_INT"):
                     self.boot_ms = max(self.boot_ms, msg.time_boot_ms)
@@ -328,7 +330,9 @@ def main() -> int:
     while hb is None and time.monotonic() - start < 60:
         pilot.pump()
         hb = pilot.m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-        if hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_GCS:
+        # The autopilot's own heartbeat: not a ground station's, nor a companion's that the
+        # autopilot forwards (marine-sitl's side channel is one).
+        if hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_INVALID:
             hb = None
     if hb is None:
         pilot.out("result fail no heartbeat")
