@@ -60,6 +60,10 @@ struct Case {
     start: Option<&'static str>,
     /// PX4's UUV: the phases flown in OFFBOARD (attitude and body thrust), and a 15 s hold.
     offboard: bool,
+    /// ArduSub under water with no GPS: the DVL and acoustic fixes over the side channel
+    /// (`--ardupilot-mavlink` to SERIAL1, `sub-dvl-ugps.parm`), a 0.2 m/s current toward the
+    /// east, and POSHOLD for 80 s instead of the sticks.
+    dvl_hold: bool,
 }
 
 /// Kills its processes when the case ends, however it ends.
@@ -224,6 +228,18 @@ fn wait_for_tcp(port: u16, what: &str) {
 /// mission first (it starts from home, facing north).
 fn plan(case: &Case) -> Vec<String> {
     let mut args = Vec::new();
+    if case.dvl_hold {
+        // Down to 4 m (the acoustic fixes start at 1 m), depth held while the EKF takes the
+        // acoustic fixes as its GPS, then the position hold that is judged.
+        for phase in [
+            "descend:8:0,0,-0.6,0",
+            "mode=ALT_HOLD:15:0,0,0,0",
+            "mode=POSHOLD:80:0,0,0,0",
+        ] {
+            args.extend(["--phase".to_string(), phase.to_string()]);
+        }
+        return args;
+    }
     let rov = case.autopilot == Autopilot::ArduSub
         || case.autopilot == (Autopilot::Px4 { airframe: 1022 });
     if case.autopilot == Autopilot::ArduSub {
@@ -314,6 +330,14 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     if let Some(start) = case.start {
         sim_args.extend(["--start".into(), start.into()]);
     }
+    if case.dvl_hold {
+        sim_args.extend([
+            "--current".into(),
+            "0.2,90".into(),
+            "--ardupilot-mavlink".into(),
+            format!("tcp:127.0.0.1:{}", 5762 + 10 * instance),
+        ]);
+    }
     let (autopilot_cmd, connect, pilot_kind) = match case.autopilot {
         Autopilot::ArduSub | Autopilot::Rover => {
             let Some(ap) = ardupilot_dir() else {
@@ -346,6 +370,14 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
                     .display()
                     .to_string(),
             );
+            if case.dvl_hold {
+                defaults.push(
+                    repo()
+                        .join("params/ardupilot/sub-dvl-ugps.parm")
+                        .display()
+                        .to_string(),
+                );
+            }
             let mut cmd = Command::new(ap.join("build/sitl/bin").join(bin));
             cmd.args([
                 "-w",
@@ -501,6 +533,9 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     }
     if case.offboard {
         rows.push(judge_hold(&flight, &truth));
+    }
+    if case.dvl_hold {
+        rows.extend(judge_dvl_hold(&flight, &truth, &text));
     }
     if case.mission {
         rows.extend(judge_mission(&flight, &truth));
@@ -673,6 +708,52 @@ fn judge_hold(flight: &Flight, truth: &Truth) -> Row {
     )
 }
 
+/// POSHOLD under water on the DVL and acoustic fixes: from 5 s after the switch, for 60 s,
+/// every position within 1 m of the window's mean in a 0.2 m/s current; the autopilot's GPS
+/// was the side channel's (`GPS 1: detected MAV`: GPS_INPUT, SITL's own GPS unused), and the
+/// ROV stayed deeper than the acoustic system's 1 m all the while, where the side channel
+/// sends only acoustic fixes (no surface GPS).
+fn judge_dvl_hold(flight: &Flight, truth: &Truth, pilot: &str) -> Vec<Row> {
+    let gps = Row::new(
+        "GPS from GPS_INPUT only",
+        pilot.contains("GPS 1: detected MAV"),
+        if pilot.contains("GPS 1: detected MAV") {
+            "GPS 1 is the MAVLink one".into()
+        } else {
+            "ArduSub never took GPS_INPUT".into()
+        },
+    );
+    let Some((a, b)) = flight.phase("mode=POSHOLD") else {
+        return vec![
+            gps,
+            Row::new("POSHOLD on DVL + acoustics", false, "not flown".into()),
+        ];
+    };
+    let w = truth.window(a + 5.0, (a + 65.0).min(b));
+    let n = w.len().max(1) as f64;
+    let mean = w.iter().map(|&i| truth.position(i)).sum::<Vector3<f64>>() / n;
+    let worst = w
+        .iter()
+        .map(|&i| (truth.position(i) - mean).xy().norm())
+        .fold(0.0, f64::max);
+    let (lo, hi) = w
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &i| {
+            (lo.min(truth.z[i]), hi.max(truth.z[i]))
+        });
+    let span = w.last().map_or(0.0, |&j| truth.t[j] - truth.t[w[0]]);
+    vec![
+        gps,
+        Row::new(
+            "POSHOLD on DVL + acoustics",
+            !w.is_empty() && span >= 59.0 && worst <= 1.0 && lo > 1.0,
+            format!(
+                "within {worst:.2} m of the mean for {span:.0} s in 0.2 m/s toward 090°, depth {lo:.2}–{hi:.2} m (acoustic fixes only below 1 m)"
+            ),
+        ),
+    ]
+}
+
 /// The square from home: every waypoint reported reached by the autopilot (the last four
 /// MISSION_ITEM_REACHED; ArduPilot also reports its home item 0) and passed within 5 m; the
 /// track within 5 m of the route (the legs as a polyline, so a corner the autopilot cuts by
@@ -830,6 +911,7 @@ fn ardusub_case(
         mission: false,
         start: None,
         offboard: false,
+        dvl_hold: false,
     }
 }
 
@@ -840,6 +922,20 @@ fn ardusub_vectored_bluerov2() {
     matrix(
         ardusub_case("bluerov2.toml", "ArduSub vectored", &["sub.parm"], 5.0),
         41,
+    );
+}
+
+#[test]
+fn ardusub_poshold_on_dvl_and_acoustics_bluerov2() {
+    matrix(
+        Case {
+            manual_mode: "MANUAL",
+            sticks: &[],
+            rov_modes: false,
+            dvl_hold: true,
+            ..ardusub_case("bluerov2.toml", "ArduSub DVL + UGPS", &["sub.parm"], 5.0)
+        },
+        51,
     );
 }
 
@@ -875,6 +971,7 @@ fn rover_case(
         mission: true,
         start: None,
         offboard: false,
+        dvl_hold: false,
     }
 }
 
