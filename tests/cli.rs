@@ -192,3 +192,54 @@ fn simulate_starts_where_start_says() {
     assert!(s.contains("x 5.000  y -3.000  z 20.000 m (NED)"), "{s}");
     assert!(s.contains("yaw 90.00°"), "{s}");
 }
+
+#[test]
+fn current_carries_a_drifting_vehicle_toward_where_it_flows() {
+    // A neutral remus100 at 20 m, thrusters off, in 0.2 m/s flowing toward the east (090°):
+    // the water's drag takes it up to the current's speed and along with it, due east.
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/remus100.toml",
+        "--duration",
+        "60",
+        "--start",
+        "0,0,20",
+        "--current",
+        "0.2,90",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    let field = |line: &str, key: &str| -> f64 {
+        let l = s.lines().find(|l| l.starts_with(line)).unwrap();
+        let w: Vec<&str> = l.split_whitespace().collect();
+        let i = w.iter().position(|x| *x == key).unwrap();
+        w[i + 1].parse().unwrap()
+    };
+    let (x, y, z) = (
+        field("position", "x"),
+        field("position", "y"),
+        field("position", "z"),
+    );
+    let v = field("velocity", "v");
+    assert!(
+        x.abs() < 0.01 && (10.0..12.0).contains(&y) && (z - 20.0).abs() < 0.01,
+        "{s}"
+    );
+    assert!((v - 0.2).abs() < 0.005, "{s}");
+
+    for (bad, says) in [
+        ("0.2", "expected SPEED,DIR_DEG"),
+        ("-1,90", "must not be negative"),
+        ("1,east", "direction `east` is not a number"),
+    ] {
+        let o = marine_sitl(&[
+            "simulate",
+            "params/vehicles/remus100.toml",
+            "--duration",
+            "1",
+            &format!("--current={bad}"),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "{bad}: {err}");
+    }
+}

@@ -37,7 +37,8 @@ impl Drop for Running {
     }
 }
 
-/// Starts the HIL link for a vehicle in its own thread (a tokio current-thread runtime).
+/// Starts the HIL link for a catalogue vehicle in its own thread (a tokio current-thread
+/// runtime).
 fn start(
     vehicle: &str,
     spec: LinkSpec,
@@ -45,7 +46,16 @@ fn start(
     noise_seed: Option<u64>,
     clock: ClockOptions,
 ) -> Running {
-    let mut sim = Simulation::new(load_at(vehicle, depth), 1000);
+    start_vehicle(load_at(vehicle, depth), spec, noise_seed, clock)
+}
+
+fn start_vehicle(
+    vehicle: marine_sitl::Vehicle,
+    spec: LinkSpec,
+    noise_seed: Option<u64>,
+    clock: ClockOptions,
+) -> Running {
+    let mut sim = Simulation::new(vehicle, 1000);
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, noise_seed).unwrap();
     let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
     let stop = Arc::new(AtomicBool::new(false));
@@ -448,6 +458,117 @@ fn px4_heavy_controls_drive_the_thrusters_through_the_airframe_map() {
         v.x > 0.2 && v.y.abs() < 0.05 * v.x.max(0.01) + 0.02,
         "forward: {v:?}"
     );
+}
+
+/// The Heavy with a DVL this far above the seafloor at most, placed at rest at 3 m (7 m above
+/// the 10 m seafloor), over lockstep TCP without noise.
+fn heavy_with_dvl(max_altitude_m: f64) -> (Running, FakePx4) {
+    let text = std::fs::read_to_string(repo().join("params/vehicles/bluerov2_heavy.toml"))
+        .unwrap()
+        + &format!(
+            "\n[sensors.dvl]\nrate_hz = 10.0\nposition_m = [-0.12, 0.0, 0.13]\nmax_altitude_m = {max_altitude_m}\n"
+        );
+    let mut vehicle = vehicle_from_str(&text);
+    vehicle
+        .place(&marine_sitl::start::Start {
+            north: 0.0,
+            east: 0.0,
+            down: 3.0,
+            yaw_deg: None,
+        })
+        .unwrap();
+    let run = start_vehicle(
+        vehicle,
+        LinkSpec::TcpIn("127.0.0.1:0".into()),
+        None,
+        no_noise_lockstep(),
+    );
+    let px4 = FakePx4::connect(run.addr.unwrap());
+    (run, px4)
+}
+
+/// 8 s forward at 0.4 on the horizontal thrusters; what arrived besides HIL_SENSOR.
+fn drive_heavy_forward(px4: &mut FakePx4) -> Vec<MavMessage> {
+    let mut others = Vec::new();
+    let mut c = [0.0f32; 16];
+    c[..4].copy_from_slice(&[0.4, 0.4, 0.4, 0.4]);
+    for _ in 0..2000 {
+        let s = px4.next_sensor(&mut others);
+        px4.send(&actuator_controls(s.time_usec, c, true));
+    }
+    others
+}
+
+#[test]
+fn px4_gets_the_dvl_as_odometry_with_bottom_lock_only() {
+    // In range: ODOMETRY at the DVL's 10 Hz (no truth ODOMETRY beside it), only the body
+    // velocity (of the transducer) and its variance finite, and that velocity the truth's.
+    let (run, mut px4) = heavy_with_dvl(20.0);
+    let others = drive_heavy_forward(&mut px4);
+    drop(run.finish());
+    let odometry: Vec<&ODOMETRY_DATA> = others
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::ODOMETRY(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        (79..=81).contains(&odometry.len()),
+        "{} in 8 s",
+        odometry.len()
+    );
+    let truth: Vec<&HIL_STATE_QUATERNION_DATA> = others
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::HIL_STATE_QUATERNION(q) => Some(q),
+            _ => None,
+        })
+        .collect();
+    let mut compared = 0;
+    for o in &odometry {
+        assert!(o.x.is_nan() && o.y.is_nan() && o.z.is_nan() && o.q[0].is_nan());
+        assert!(o.rollspeed.is_nan() && o.pose_covariance[0].is_nan());
+        assert!(o.velocity_covariance[0] > 0.0 && o.velocity_covariance[0] < 1e-4);
+        assert_eq!(o.frame_id, MavFrame::MAV_FRAME_LOCAL_FRD);
+        assert_eq!(o.child_frame_id, MavFrame::MAV_FRAME_BODY_FRD);
+        assert!(o.quality >= 95, "confidence {}", o.quality);
+        // A DVL's velocity is its mean over the ping (100 ms): against HIL_STATE_QUATERNION
+        // half a ping earlier, its NED velocity (cm/s) into body axes.
+        let Some(t) = truth
+            .iter()
+            .find(|t| (t.time_usec + 50_000).abs_diff(o.time_usec) <= 2_000)
+        else {
+            continue;
+        };
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            f64::from(t.attitude_quaternion[0]),
+            f64::from(t.attitude_quaternion[1]),
+            f64::from(t.attitude_quaternion[2]),
+            f64::from(t.attitude_quaternion[3]),
+        ));
+        let ned = nalgebra::Vector3::new(f64::from(t.vx), f64::from(t.vy), f64::from(t.vz)) / 100.0;
+        let body = q.inverse() * ned;
+        let w = nalgebra::Vector3::new(
+            f64::from(t.rollspeed),
+            f64::from(t.pitchspeed),
+            f64::from(t.yawspeed),
+        );
+        let at_dvl = body + w.cross(&nalgebra::Vector3::new(-0.12, 0.0, 0.13));
+        let dvl = nalgebra::Vector3::new(f64::from(o.vx), f64::from(o.vy), f64::from(o.vz));
+        // HIL_STATE_QUATERNION's velocity is whole cm/s.
+        assert!((dvl - at_dvl).norm() < 0.015, "{dvl:?} vs {at_dvl:?}");
+        compared += 1;
+    }
+    assert!(compared > 70, "{compared} compared");
+    let last = odometry.last().unwrap();
+    assert!(last.vx > 0.3, "driving forward: {}", last.vx);
+
+    // Out of range (7 m above the floor, a 2 m DVL): nothing, and no truth ODOMETRY instead.
+    let (run, mut px4) = heavy_with_dvl(2.0);
+    let others = drive_heavy_forward(&mut px4);
+    drop(run.finish());
+    assert!(!others.iter().any(|m| matches!(m, MavMessage::ODOMETRY(_))));
 }
 
 #[test]

@@ -629,3 +629,93 @@ fn the_side_channel_reaches_ardupilot_over_tcp_and_survives_its_restart() {
         "{rest:?}"
     );
 }
+
+/// ArduPilot's serial port as a UDP client (`--serial1 udpclient:127.0.0.1:PORT`): marine-sitl
+/// listens (`udpin:`), answers whoever sent last, and sends nothing before it has heard one.
+#[test]
+fn the_side_channel_also_speaks_udp() {
+    use std::io::{BufRead, BufReader};
+    use std::net::UdpSocket;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+        .args([
+            "run",
+            "params/vehicles/bluerov2.toml",
+            "--port",
+            "0",
+            "--start",
+            "0,0,5",
+            "--exit-after",
+            "30",
+            "--ardupilot-mavlink",
+            "udpin:127.0.0.1:0",
+        ])
+        .current_dir(repo())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let addr: SocketAddr = first
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let side = lines.next().unwrap().unwrap();
+    let side_addr: SocketAddr = side
+        .split_whitespace()
+        .find_map(|w| w.trim_end_matches(',').parse().ok())
+        .unwrap_or_else(|| panic!("no address in {side:?}"));
+    let ap = FakeArduPilot::new(addr);
+    let serial = UdpSocket::bind("127.0.0.1:0").unwrap();
+    serial.set_nonblocking(true).unwrap();
+    let mut enc = marine_sitl::link::mavlink_codec::MavEncoder::new(1, 1);
+    let mut hb = Vec::new();
+    enc.encode(
+        &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype: MavType::MAV_TYPE_SUBMARINE,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            ..Default::default()
+        }),
+        &mut hb,
+    );
+    let mut decoder = MavDecoder::new();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    let mut frame = 0u32;
+    // 3 s of simulated time before ArduPilot's first heartbeat: nothing may arrive.
+    for _ in 0..1200 {
+        ap.exchange(400, frame, &[1500; 6]);
+        frame += 1;
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    let before = serial.recv_from(&mut buf).is_ok();
+    assert!(!before, "sent before hearing from ArduPilot");
+    // Then 10 s, ArduPilot heartbeating once a second of its time.
+    for _ in 0..4000 {
+        if frame % 400 == 0 {
+            serial.send_to(&hb, side_addr).unwrap();
+        }
+        ap.exchange(400, frame, &[1500; 6]);
+        frame += 1;
+        while let Ok(n) = serial.recv(&mut buf) {
+            got.extend(decode(&buf[..n], &mut decoder));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    while let Ok(n) = serial.recv(&mut buf) {
+        got.extend(decode(&buf[..n], &mut decoder));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let count = |f: fn(&MavMessage) -> bool| got.iter().filter(|(_, m)| f(m)).count();
+    let deltas = count(|m| matches!(m, MavMessage::VISION_POSITION_DELTA(_)));
+    let fixes = count(|m| matches!(m, MavMessage::GPS_INPUT(_)));
+    let ranges = count(|m| matches!(m, MavMessage::DISTANCE_SENSOR(_)));
+    // 8 Hz DVL, 4 Hz fixes over 10 s (the first after the acoustic latency).
+    assert!((75..=81).contains(&deltas), "{deltas} deltas");
+    assert!((36..=41).contains(&fixes), "{fixes} fixes");
+    assert_eq!(ranges, deltas);
+    for (h, _) in &got {
+        assert_eq!((h.system_id, h.component_id), (1, COMPONENT_ID));
+    }
+}
