@@ -163,6 +163,13 @@ fn check_reports_every_catalogue_file() {
         ) && s.contains("trim +0.000° (level), heel +0.000° (upright)"),
         "{s}"
     );
+    // Its navigation sensors, and which links send them.
+    assert!(
+        s.contains("8 Hz at (-0.12, 0.00, 0.13) m FRD, bottom lock 0.05–50 m altitude")
+            && s.contains("side channel GPS_INPUT below 1.0 m")
+            && s.contains("4 Hz, 1.0 m 1σ, 0.50 s late, within 300 m"),
+        "{s}"
+    );
     let o = marine_sitl(&["check", "params/vehicles/remus100.toml"]);
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("neutral: rests at any depth"), "{s}");

@@ -68,8 +68,40 @@ pub fn report(v: &Vehicle) -> String {
         Dynamics::Marine(b) => marine_report(&mut o, v, b),
         Dynamics::Wheeled(w) => wheeled_report(&mut o, w),
     }
+    navigation_report(&mut o, v);
     links_report(&mut o, v);
     o
+}
+
+/// The DVL and acoustic positioning, which only some links send (say which).
+fn navigation_report(o: &mut String, v: &Vehicle) {
+    if let Some(d) = &v.sensors.dvl {
+        let _ = writeln!(
+            o,
+            "\nDVL (side channel VISION_POSITION_DELTA + DISTANCE_SENSOR; HIL ODOMETRY)\n  \
+             {:.0} Hz at ({:.2}, {:.2}, {:.2}) m FRD, bottom lock {:.2}–{:.0} m altitude, \
+             tilt ≤ {:.0}°, speed ≤ {:.1} m/s, noise {:.3} m/s 1σ",
+            d.rate_hz,
+            d.position_m[0],
+            d.position_m[1],
+            d.position_m[2],
+            d.min_altitude_m,
+            d.max_altitude_m,
+            d.max_tilt_deg,
+            d.max_velocity_m_s,
+            d.velocity_noise_m_s
+        );
+    }
+    if let Some(a) = &v.sensors.acoustic {
+        let t = a.topside_ned_m;
+        let _ = writeln!(
+            o,
+            "\nAcoustic positioning (side channel GPS_INPUT below {:.1} m; the GPS above)\n  \
+             {:.0} Hz, {:.1} m 1σ, {:.2} s late, within {:.0} m of the topside at \
+             ({:.1}, {:.1}, {:.1}) m NED",
+            a.min_depth_m, a.rate_hz, a.noise_m, a.latency_s, a.max_range_m, t[0], t[1], t[2]
+        );
+    }
 }
 
 fn wheeled_report(o: &mut String, w: &WheeledRobot) {
