@@ -6,6 +6,7 @@ mod run;
 mod run_mavlink;
 mod side_channel;
 mod status;
+mod telemetry;
 pub use check::report as check_report;
 mod simulate;
 

@@ -2,6 +2,7 @@
 
 use super::side_channel::Companion;
 use super::status::StatusLine;
+use super::telemetry::{GroundStations, TlogFile};
 use super::CliError;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
 use crate::output::TrajectoryWriter;
@@ -72,6 +73,19 @@ pub struct RunArgs {
     /// MAVLink and the side channel: exact sensor readings, no noise or bias.
     #[arg(long)]
     pub no_noise: bool,
+    /// Show the simulator's truth as a vehicle of its own on ground stations (QGroundControl,
+    /// MAVProxy), beside the autopilot: `udpout:127.0.0.1:14550` (QGroundControl listens
+    /// there), `udpin:HOST:PORT` (the ground station sends first) or `tcpin:HOST:PORT` (it
+    /// connects). Repeat for several.
+    #[arg(long, value_name = "ADDR")]
+    pub gcs: Vec<String>,
+    /// The ground-station view's MAVLink system id.
+    #[arg(long, default_value_t = crate::link::gcs::DEFAULT_SYSTEM_ID, value_name = "N")]
+    pub gcs_sysid: u8,
+    /// Write every MAVLink frame the simulator sends and receives (autopilot link, side
+    /// channel, ground-station view) to this telemetry log (.tlog, as pymavlink reads it).
+    #[arg(long, value_name = "FILE")]
+    pub tlog: Option<PathBuf>,
 }
 
 /// What every link's loop reports to: the status line and the truth log.
@@ -81,6 +95,8 @@ pub(super) struct RunOutputs {
     next_log_us: u64,
     last_flush: Instant,
     pub status: StatusLine,
+    gcs: Option<GroundStations>,
+    pub tlog: Option<TlogFile>,
 }
 
 impl RunOutputs {
@@ -104,17 +120,47 @@ impl RunOutputs {
                 Some((w, path.clone()))
             }
         };
+        if args.gcs_sysid == 0 {
+            return Err(CliError::Usage(
+                "--gcs-sysid 0: ground stations ignore system 0; give 1–255".into(),
+            ));
+        }
+        let gcs = if args.gcs.is_empty() {
+            None
+        } else {
+            Some(GroundStations::open(&args.gcs, args.gcs_sysid, sim)?)
+        };
+        let tlog = args.tlog.as_deref().map(TlogFile::create).transpose()?;
+        let mut status = StatusLine::new(args.quiet);
+        if let Some(g) = &gcs {
+            status.event(&g.describe());
+        }
         Ok(Self {
             log,
             log_every_us: (args.log_every.max(1e-6) * 1e6).round() as u64,
             next_log_us: 0,
             last_flush: Instant::now(),
-            status: StatusLine::new(args.quiet),
+            status,
+            gcs,
+            tlog,
         })
+    }
+
+    /// Whatever the simulation does: the ground stations' view, on the wall clock (it
+    /// returns at once when nothing is due). Links call it from their loops, waiting or not.
+    pub fn tick(&mut self, sim: &Simulation) {
+        if let Some(g) = self.gcs.as_mut() {
+            g.tick(sim, &mut self.status, self.tlog.as_mut());
+        }
+        if let Some(e) = self.tlog.as_mut().and_then(|t| t.error.take()) {
+            self.status
+                .event(&format!("telemetry log: {e}; no more frames are logged"));
+        }
     }
 
     /// After the simulation advanced: a log row if one is due, a flush every second.
     pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
+        self.tick(sim);
         if let Some((w, path)) = self.log.as_mut() {
             let io = |source| CliError::Io {
                 path: path.clone(),
@@ -142,6 +188,11 @@ impl RunOutputs {
                 path: path.clone(),
                 source,
             })?;
+        }
+        if let Some(t) = self.tlog.as_mut() {
+            t.finish()?;
+            self.status
+                .event(&format!("telemetry log: {} frames", t.frames()));
         }
         self.status.event("");
         Ok(())
@@ -259,9 +310,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         }
         if kind.is_some() {
             out.after_step(&sim)?;
+        } else {
+            out.tick(&sim);
         }
         if let Some(c) = companion.as_mut() {
-            c.tick(&sim, kind.is_some(), &mut out.status);
+            c.tick(&sim, kind.is_some(), &mut out.status, out.tlog.as_mut());
         }
         if !out.status.due() {
             continue;

@@ -2,7 +2,8 @@
 
 use super::run::{prepare, RunArgs};
 use super::CliError;
-use crate::link::hil::HilSession;
+use crate::link::hil::{HilSession, Tap};
+use super::telemetry::AUTOPILOT_STREAM;
 use crate::link::hil_runner::{serve, ClockOptions, LinkEvent};
 use crate::link::transport::{LinkSpec, Transport};
 use crate::sensors::SensorSuite;
@@ -25,6 +26,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_micros() as u64);
     let mut session = HilSession::new(sensors, sim.vehicle.kind, utc_us);
+    if out.tlog.is_some() {
+        session.tap = Some(Tap::default());
+    }
     let clock = ClockOptions {
         speedup: args.speedup,
         lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout_ms.max(0.1) * 1e-3),
@@ -86,6 +90,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                             error.get_or_insert(e);
                         }
                     }
+                    LinkEvent::Idle => out.tick(sim),
+                }
+                if let (Some(tap), Some(tlog)) = (session.tap.as_mut(), out.tlog.as_mut()) {
+                    tlog.received(AUTOPILOT_STREAM, &tap.received);
+                    tlog.sent(AUTOPILOT_STREAM, &tap.sent);
+                    tap.received.clear();
+                    tap.sent.clear();
                 }
                 let st = &session.stats;
                 if st.malformed > reported {

@@ -3,6 +3,7 @@
 //! and says on the status line what happened.
 
 use super::status::StatusLine;
+use super::telemetry::{TlogFile, SIDE_CHANNEL_STREAM};
 use super::CliError;
 use crate::link::ardupilot_mavlink::SideChannel;
 use crate::link::peer_socket::{PeerAddr, PeerEvent, PeerSocket};
@@ -51,13 +52,25 @@ impl Companion {
 
     /// After a JSON exchange: what is due if the simulation advanced, then the socket's
     /// reads and writes (it also connects while idle).
-    pub fn tick(&mut self, sim: &Simulation, advanced: bool, status: &mut StatusLine) {
+    pub fn tick(
+        &mut self,
+        sim: &Simulation,
+        advanced: bool,
+        status: &mut StatusLine,
+        mut tlog: Option<&mut TlogFile>,
+    ) {
         let out: &[u8] = if advanced {
             self.channel.emit(sim)
         } else {
             &[]
         };
+        let connected = self.socket.connected();
         let event = self.socket.exchange(out, &mut self.incoming);
+        if connected {
+            if let Some(t) = tlog.as_deref_mut() {
+                t.sent(SIDE_CHANNEL_STREAM, out);
+            }
+        }
         self.channel.sent();
         match event {
             PeerEvent::Connected(peer) => {
@@ -70,6 +83,9 @@ impl Companion {
             PeerEvent::None => {}
         }
         if !self.incoming.is_empty() {
+            if let Some(t) = tlog {
+                t.received(SIDE_CHANNEL_STREAM, &self.incoming);
+            }
             self.channel.receive(&self.incoming);
             self.incoming.clear();
         }

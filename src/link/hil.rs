@@ -65,6 +65,16 @@ pub struct HilSession {
     /// peer connected: until then the simulation runs free.
     pub got_actuators: bool,
     pub stats: HilStats,
+    /// A copy of the bytes sent and received, for a telemetry log (`--tlog`); `None`
+    /// unless asked for, so that nothing is copied otherwise.
+    pub tap: Option<Tap>,
+}
+
+/// The bytes a session sent and received since its owner last took them.
+#[derive(Debug, Default)]
+pub struct Tap {
+    pub sent: Vec<u8>,
+    pub received: Vec<u8>,
 }
 
 impl HilSession {
@@ -99,6 +109,7 @@ impl HilSession {
             lockstep_requested: false,
             got_actuators: false,
             stats: HilStats::default(),
+            tap: None,
         }
     }
 
@@ -127,6 +138,9 @@ impl HilSession {
     /// (HIL_ACTUATOR_CONTROLS or SERVO_OUTPUT_RAW) among them. Replies (COMMAND_ACK) are
     /// queued for the next [`HilSession::emit`].
     pub fn receive(&mut self, bytes: &[u8], sim: &mut Simulation) -> usize {
+        if let Some(tap) = self.tap.as_mut() {
+            tap.received.extend_from_slice(bytes);
+        }
         self.decoder.push(bytes);
         let mut actuators = 0;
         while let Some(item) = self.decoder.next_message() {
@@ -319,6 +333,9 @@ impl HilSession {
 
     /// Clears the output buffer once its bytes have been sent.
     pub fn sent(&mut self) {
+        if let Some(tap) = self.tap.as_mut() {
+            tap.sent.extend_from_slice(&self.out);
+        }
         self.out.clear();
     }
 

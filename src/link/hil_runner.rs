@@ -39,6 +39,8 @@ pub enum LinkEvent {
     Disconnected,
     /// One sensor step was simulated.
     Step,
+    /// Nothing happened for 100 ms (no peer yet): time for the observer's own work.
+    Idle,
 }
 
 /// Serves the peer on `transport` until `stop` is set.
@@ -48,7 +50,7 @@ pub async fn serve(
     session: &mut HilSession,
     clock: ClockOptions,
     stop: &AtomicBool,
-    mut observe: impl FnMut(&LinkEvent, &Simulation, &HilSession),
+    mut observe: impl FnMut(&LinkEvent, &Simulation, &mut HilSession),
 ) -> io::Result<()> {
     let mut buf = vec![0u8; 4096];
     // Wall-clock anchor of real-time pacing: (instant, simulation time then).
@@ -64,6 +66,7 @@ pub async fn serve(
                 session.receive(&buf[..len], sim);
                 anchor = None;
             }
+            observe(&LinkEvent::Idle, sim, session);
             continue;
         }
         if sim.time_us < SENSOR_STEP_US {

@@ -4,10 +4,12 @@
 
 pub mod ardupilot;
 pub mod ardupilot_mavlink;
+pub mod gcs;
 pub mod channels;
 pub mod hil;
 pub mod hil_runner;
 pub mod mavlink_codec;
 pub mod peer_socket;
 pub mod ranging;
+pub mod tlog;
 pub mod transport;

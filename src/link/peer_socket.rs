@@ -1,9 +1,11 @@
-//! A non-blocking byte pipe to one of an autopilot's MAVLink ports, for a loop that has other
-//! work (the JSON link's): a TCP client that reconnects whenever the autopilot comes back
-//! (ArduPilot SITL's `--serialN tcp:N` ports are servers), or UDP either way round.
+//! A non-blocking byte pipe to a MAVLink peer, for a loop that has other work (a link's): a
+//! TCP client that reconnects whenever the autopilot comes back (ArduPilot SITL's
+//! `--serialN tcp:N` ports are servers), a TCP server for ground stations that connect to us,
+//! or UDP either way round. Nothing here blocks: a peer that does not read loses bytes,
+//! counted, and the caller never waits for it.
 
 use std::io::{self, ErrorKind, Read, Write};
-use std::net::{SocketAddr, TcpStream, ToSocketAddrs, UdpSocket};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 
 /// Bytes we hold for a peer that reads slowly before we drop them (a second of the side
@@ -21,13 +23,15 @@ pub enum PeerAddr {
     UdpIn(String),
     /// Send to a fixed UDP address (a MAVLink router's UDP server port).
     UdpOut(String),
+    /// Listen for TCP clients and serve them all (QGroundControl's TCP link connects).
+    TcpIn(String),
 }
 
 impl PeerAddr {
-    /// Parses `tcp:HOST:PORT`, `udpin:HOST:PORT` or `udpout:HOST:PORT`.
+    /// Parses `tcp:HOST:PORT`, `udpin:HOST:PORT`, `udpout:HOST:PORT` or `tcpin:HOST:PORT`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let (kind, addr) = text.split_once(':').ok_or_else(|| {
-            format!("`{text}`: expected tcp:HOST:PORT, udpin:HOST:PORT or udpout:HOST:PORT")
+            format!("`{text}`: expected tcp:HOST:PORT, tcpin:HOST:PORT, udpin:HOST:PORT or udpout:HOST:PORT")
         })?;
         let (_, port) = addr
             .rsplit_once(':')
@@ -38,8 +42,9 @@ impl PeerAddr {
             "tcp" => Ok(PeerAddr::Tcp(addr.to_string())),
             "udpin" => Ok(PeerAddr::UdpIn(addr.to_string())),
             "udpout" => Ok(PeerAddr::UdpOut(addr.to_string())),
+            "tcpin" => Ok(PeerAddr::TcpIn(addr.to_string())),
             other => Err(format!(
-                "`{text}`: unknown transport `{other}` (expected tcp, udpin or udpout)"
+                "`{text}`: unknown transport `{other}` (expected tcp, tcpin, udpin or udpout)"
             )),
         }
     }
@@ -49,9 +54,9 @@ impl PeerAddr {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum PeerEvent {
     None,
-    /// Connected (TCP), or heard from a new sender (udpin).
+    /// Connected (TCP), a client connected (tcpin), or heard from a new sender (udpin).
     Connected(String),
-    /// The TCP peer went away; we try again every second.
+    /// The TCP peer went away (we try again every second), or a tcpin client left.
     Disconnected,
 }
 
@@ -75,6 +80,16 @@ enum Inner {
         peer: Option<SocketAddr>,
         fixed: bool,
     },
+    TcpServer {
+        listener: TcpListener,
+        clients: Vec<Client>,
+    },
+}
+
+/// One ground station connected to a tcpin socket, with the bytes it has not read yet.
+struct Client {
+    stream: TcpStream,
+    pending: Vec<u8>,
 }
 
 pub struct PeerSocket {
@@ -100,6 +115,14 @@ impl PeerSocket {
                     socket,
                     peer: None,
                     fixed: false,
+                }
+            }
+            PeerAddr::TcpIn(a) => {
+                let listener = TcpListener::bind(a)?;
+                listener.set_nonblocking(true)?;
+                Inner::TcpServer {
+                    listener,
+                    clients: Vec::new(),
                 }
             }
             PeerAddr::UdpOut(a) => {
@@ -139,6 +162,10 @@ impl PeerSocket {
                 (_, _, Ok(local)) => format!("udp on {local}"),
                 _ => "udp".to_string(),
             },
+            Inner::TcpServer { listener, .. } => match listener.local_addr() {
+                Ok(local) => format!("tcp on {local}"),
+                Err(_) => "tcp server".to_string(),
+            },
         }
     }
 
@@ -146,12 +173,16 @@ impl PeerSocket {
         match &self.inner {
             Inner::Tcp { stream, .. } => stream.is_some(),
             Inner::Udp { peer, .. } => peer.is_some(),
+            Inner::TcpServer { clients, .. } => !clients.is_empty(),
         }
     }
 
     /// Connects if it is time to, appends what arrived to `incoming`, and sends `out` (or
     /// drops it, counted, when there is no peer or it does not read).
     pub fn exchange(&mut self, out: &[u8], incoming: &mut Vec<u8>) -> PeerEvent {
+        if let Inner::TcpServer { listener, clients } = &mut self.inner {
+            return serve_clients(listener, clients, out, incoming, &mut self.buf, &mut self.stats);
+        }
         let mut event = self.connect_if_due();
         match self.read_into(incoming) {
             Ok(Some(e)) => event = e,
@@ -201,7 +232,7 @@ impl PeerSocket {
         let mut event = None;
         loop {
             match &mut self.inner {
-                Inner::Tcp { stream: None, .. } => return Ok(event),
+                Inner::Tcp { stream: None, .. } | Inner::TcpServer { .. } => return Ok(event),
                 Inner::Tcp {
                     stream: Some(s), ..
                 } => match s.read(&mut self.buf) {
@@ -275,28 +306,8 @@ impl PeerSocket {
             }
             Inner::Tcp {
                 stream: Some(s), ..
-            } => {
-                if self.pending.len() + out.len() > MAX_PENDING {
-                    self.stats.dropped_bytes += (self.pending.len() + out.len()) as u64;
-                    self.pending.clear();
-                    return Ok(());
-                }
-                self.pending.extend_from_slice(out);
-                // Whole frames or a remainder kept in order: a partial write never splits
-                // a frame from the rest of it.
-                while !self.pending.is_empty() {
-                    match s.write(&self.pending) {
-                        Ok(0) => return Err(ErrorKind::WriteZero.into()),
-                        Ok(n) => {
-                            self.pending.drain(..n);
-                        }
-                        Err(e) if e.kind() == ErrorKind::WouldBlock => break,
-                        Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                        Err(e) => return Err(e),
-                    }
-                }
-                Ok(())
-            }
+            } => write_stream(s, &mut self.pending, out, &mut self.stats),
+            Inner::TcpServer { .. } => Ok(()),
         }
     }
 
@@ -315,9 +326,91 @@ impl PeerSocket {
                 *next_attempt = Instant::now() + RETRY;
                 PeerEvent::Disconnected
             }
-            Inner::Udp { .. } => PeerEvent::None,
+            Inner::Udp { .. } | Inner::TcpServer { .. } => PeerEvent::None,
         }
     }
+}
+
+/// Queues `out` behind what `s` has not taken yet and writes what it will take now. Whole
+/// frames or a remainder kept in order: a partial write never splits a frame from the rest of
+/// it. A peer more than MAX_PENDING behind loses its backlog, counted.
+fn write_stream(
+    s: &mut TcpStream,
+    pending: &mut Vec<u8>,
+    out: &[u8],
+    stats: &mut PeerStats,
+) -> io::Result<()> {
+    if pending.len() + out.len() > MAX_PENDING {
+        stats.dropped_bytes += (pending.len() + out.len()) as u64;
+        pending.clear();
+        return Ok(());
+    }
+    pending.extend_from_slice(out);
+    while !pending.is_empty() {
+        match s.write(pending) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => {
+                pending.drain(..n);
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+/// A tcpin socket's exchange: accept who is waiting, read from and write to every client,
+/// forget those that left.
+fn serve_clients(
+    listener: &TcpListener,
+    clients: &mut Vec<Client>,
+    out: &[u8],
+    incoming: &mut Vec<u8>,
+    buf: &mut [u8],
+    stats: &mut PeerStats,
+) -> PeerEvent {
+    let mut event = PeerEvent::None;
+    while let Ok((stream, from)) = listener.accept() {
+        if stream.set_nonblocking(true).is_ok() {
+            let _ = stream.set_nodelay(true);
+            clients.push(Client {
+                stream,
+                pending: Vec::with_capacity(4096),
+            });
+            stats.connects += 1;
+            event = PeerEvent::Connected(from.to_string());
+        }
+    }
+    let before = clients.len();
+    clients.retain_mut(|c| {
+        let alive = loop {
+            match c.stream.read(buf) {
+                Ok(0) => break false,
+                Ok(n) => incoming.extend_from_slice(&buf[..n]),
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break true,
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => {
+                    stats.last_error = Some(e.to_string());
+                    break false;
+                }
+            }
+        };
+        alive
+            && write_stream(&mut c.stream, &mut c.pending, out, stats)
+                .map_err(|e| stats.last_error = Some(e.to_string()))
+                .is_ok()
+    });
+    if clients.is_empty() && !out.is_empty() {
+        stats.dropped_bytes += out.len() as u64;
+    }
+    if clients.len() < before {
+        stats.disconnects += (before - clients.len()) as u64;
+        if event == PeerEvent::None {
+            event = PeerEvent::Disconnected;
+        }
+    }
+    event
 }
 
 fn resolve(addr: &str) -> io::Result<SocketAddr> {
