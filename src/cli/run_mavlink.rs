@@ -1,9 +1,9 @@
 //! `marine-sitl run --link mavlink:…`: MAVLink HIL for PX4 SITL, HITL and scripts.
 
 use super::run::{prepare, RunArgs};
+use super::telemetry::AUTOPILOT_STREAM;
 use super::CliError;
 use crate::link::hil::{HilSession, Tap};
-use super::telemetry::AUTOPILOT_STREAM;
 use crate::link::hil_runner::{serve, ClockOptions, LinkEvent};
 use crate::link::transport::{LinkSpec, Transport};
 use crate::sensors::SensorSuite;

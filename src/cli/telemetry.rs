@@ -99,8 +99,7 @@ impl GroundStations {
     pub fn open(addrs: &[String], system_id: u8, sim: &Simulation) -> Result<Self, CliError> {
         let mut sockets = Vec::new();
         for text in addrs {
-            let addr =
-                PeerAddr::parse(text).map_err(|e| CliError::Usage(format!("--gcs {e}")))?;
+            let addr = PeerAddr::parse(text).map_err(|e| CliError::Usage(format!("--gcs {e}")))?;
             if matches!(addr, PeerAddr::Tcp(_)) {
                 return Err(CliError::Usage(format!(
                     "--gcs {text}: a ground station is not a TCP server; use tcpin:HOST:PORT (it connects to us), udpout:HOST:PORT or udpin:HOST:PORT"

@@ -4,8 +4,8 @@
 
 pub mod ardupilot;
 pub mod ardupilot_mavlink;
-pub mod gcs;
 pub mod channels;
+pub mod gcs;
 pub mod hil;
 pub mod hil_runner;
 pub mod mavlink_codec;

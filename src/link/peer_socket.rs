@@ -181,7 +181,14 @@ impl PeerSocket {
     /// drops it, counted, when there is no peer or it does not read).
     pub fn exchange(&mut self, out: &[u8], incoming: &mut Vec<u8>) -> PeerEvent {
         if let Inner::TcpServer { listener, clients } = &mut self.inner {
-            return serve_clients(listener, clients, out, incoming, &mut self.buf, &mut self.stats);
+            return serve_clients(
+                listener,
+                clients,
+                out,
+                incoming,
+                &mut self.buf,
+                &mut self.stats,
+            );
         }
         let mut event = self.connect_if_due();
         match self.read_into(incoming) {
