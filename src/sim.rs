@@ -4,6 +4,7 @@
 use crate::actuators::{PerActuator, MAX_ACTUATORS};
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::rk4_step;
+use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::vehicle::{Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
@@ -47,6 +48,11 @@ pub struct Simulation {
     pub external_wrench: Vector6<f64>,
     pub input_stats: InputStats,
     pub steps: u64,
+    /// A scenario's sea (waves, wind, a varying current); `None`: the vehicle file's calm
+    /// environment, untouched.
+    sea: Option<Sea>,
+    /// What the sea was doing at the vehicle during the last step.
+    pub local_sea: LocalSea,
 }
 
 impl Simulation {
@@ -61,15 +67,49 @@ impl Simulation {
             external_wrench: Vector6::zeros(),
             input_stats: InputStats::default(),
             steps: 0,
+            sea: None,
+            local_sea: LocalSea::default(),
         };
         sim.settle_instant_actuators();
         sim
     }
 
-    /// Back to the initial state at time 0, commands zero.
+    /// Puts the vehicle in a sea (see src/sea/): from now on it sets the environment's water
+    /// velocity and acceleration, wave surface and wind at every step. A calm spec leaves the
+    /// vehicle file's environment as it is.
+    pub fn set_sea(&mut self, spec: SeaSpec) {
+        if spec.is_calm() {
+            self.sea = None;
+            return;
+        }
+        let (surface_craft, waterplane) = match &self.vehicle.dynamics {
+            Dynamics::Marine(b) => (
+                matches!(b.restoring, crate::physics::Restoring::Surface { .. }),
+                b.waterplane,
+            ),
+            Dynamics::Wheeled(_) => (false, None),
+        };
+        self.sea = Some(Sea::new(
+            spec,
+            &self.vehicle.environment,
+            surface_craft,
+            waterplane,
+        ));
+        self.update_sea(self.time_us, 0.0);
+    }
+
+    pub fn sea(&self) -> Option<&Sea> {
+        self.sea.as_ref()
+    }
+
+    /// Back to the initial state at time 0, commands zero (and the sea from its start).
     pub fn reset(&mut self) {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
+        if let Some(sea) = self.sea.as_mut() {
+            sea.reset();
+            self.update_sea(0, 0.0);
+        }
         self.commands = [0.0; MAX_ACTUATORS];
         self.settle_instant_actuators();
     }
@@ -109,7 +149,26 @@ impl Simulation {
         (voltage, targets)
     }
 
-    fn integrate(&mut self, h: f64) {
+    /// The sea at the vehicle at `t_us` into the environment the physics reads; the step's
+    /// forces then see it frozen over the step (its fastest waves change by 0.1 % in a 1 ms
+    /// step).
+    fn update_sea(&mut self, t_us: u64, dt: f64) {
+        let Some(sea) = self.sea.as_mut() else {
+            return;
+        };
+        let b = &self.state.body;
+        let local = sea.local(&b.position_ned, b.euler().yaw, t_us, dt);
+        let env = &mut self.vehicle.environment;
+        env.current_ned = local.water_velocity;
+        env.water_acceleration_ned = local.water_acceleration;
+        env.surface_elevation = local.surface.elevation;
+        env.surface_slope_ned = [local.surface.slope_north, local.surface.slope_east];
+        env.wind_ned = local.wind;
+        self.local_sea = local;
+    }
+
+    fn integrate(&mut self, t_us: u64, h: f64) {
+        self.update_sea(t_us, h);
         let (voltage, targets) = self.settle_instant_actuators();
         let (vehicle, commands, external) = (&self.vehicle, &self.commands, &self.external_wrench);
         self.state = rk4_step(&self.state, h, |s| {
@@ -129,7 +188,7 @@ impl Simulation {
 
     /// One physics step of `dt_us`.
     pub fn step(&mut self) {
-        self.integrate(self.dt_us as f64 * 1e-6);
+        self.integrate(self.time_us, self.dt_us as f64 * 1e-6);
         self.time_us += self.dt_us;
     }
 
@@ -140,8 +199,8 @@ impl Simulation {
         }
         let n = duration_us.div_ceil(self.dt_us);
         let h = duration_us as f64 * 1e-6 / n as f64;
-        for _ in 0..n {
-            self.integrate(h);
+        for i in 0..n {
+            self.integrate(self.time_us + i * duration_us / n, h);
         }
         self.time_us += duration_us;
     }

@@ -181,7 +181,11 @@ impl Vehicle {
         for (a, x) in self.actuators.iter().zip(s.actuators.iter()) {
             let wrench = a.wrench(*x, &ctx);
             tau += match a.position() {
-                Some(p) if can_breach => wrench * immersion(s.body.position_ned.z + (r * p).z),
+                Some(p) if can_breach => {
+                    let depth =
+                        s.body.position_ned.z + (r * p).z + self.environment.surface_elevation;
+                    wrench * immersion(depth)
+                }
                 _ => wrench,
             };
         }

@@ -25,6 +25,8 @@ pub struct VehicleFile {
     #[serde(default)]
     pub actuators: Vec<ActuatorSection>,
     pub battery: Option<BatterySection>,
+    /// Wind on the topsides (surface craft), for a scenario's wind.
+    pub wind: Option<WindSection>,
     /// Servo channel map for ArduPilot's JSON backend.
     pub ardupilot: Option<ChannelMapSection>,
     /// Servo channel map for PWM over MAVLink (SERVO_OUTPUT_RAW); defaults to `[ardupilot]`.
@@ -247,6 +249,27 @@ pub struct HydrostaticsSection {
     /// craft creeps. Only for reproducing that model.
     #[serde(default)]
     pub heave_force: HeaveForceName,
+    /// Length and beam (m) of the waterplane over which the craft feels a wave surface
+    /// (its mean elevation and slopes). Without it, the surface at CO alone.
+    pub waterplane_m: Option<[f64; 2]>,
+}
+
+/// Wind loads (Fossen 2021 §10.1): `X = q·A_F·(−c_x·cos γ)`, `Y = q·A_L·c_y·sin γ`,
+/// `N = q·A_L·L·c_n·sin 2γ`, with q = ½ρ_a·V_rw² and γ the relative wind angle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSection {
+    /// Projected areas above the water, seen from ahead and from the side (m²).
+    pub frontal_area_m2: f64,
+    pub lateral_area_m2: f64,
+    /// Length overall (m).
+    pub length_m: f64,
+    pub c_x: f64,
+    pub c_y: f64,
+    pub c_n: f64,
+    /// Centre of the lateral area, body FRD from CO (m; z negative above the water).
+    #[serde(default)]
+    pub center_m: [f64; 3],
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]

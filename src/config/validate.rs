@@ -12,6 +12,7 @@ use crate::physics::fossen::hmtrx;
 use crate::physics::hydrodynamics::{hoerner, CrossFlowDrag, Damping, HullLiftDrag, StripRule};
 use crate::physics::marine::SeafloorContact;
 use crate::physics::wheeled::{JointDynamics, WheeledKind, WheeledRobot};
+use crate::physics::wind_load::WindLoad;
 use crate::physics::{BodyState, Environment, HeaveForce, MarineBody, Restoring};
 use crate::start::{initial_from_file, FilePose, StartError};
 use crate::vehicle::{ChannelMap, ControlMap, Dynamics, Vehicle};
@@ -107,6 +108,8 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         water_temperature_c: c
             .finite("environment.water_temperature_c", env_s.water_temperature_c)?,
         air_temperature_c: c.finite("environment.air_temperature_c", env_s.air_temperature_c)?,
+        // Calm: a scenario's sea (src/sea/) sets these every step.
+        ..Environment::default()
     };
     let h = &env_s.home;
     if !(h.lat_deg.is_finite() && (-90.0..=90.0).contains(&h.lat_deg)) {
@@ -526,6 +529,29 @@ fn build_body(
                 StripIntegration::NodeSum => StripRule::NodeSum,
             },
         });
+    }
+    if let Some(w) = &file.wind {
+        if !matches!(body.restoring, Restoring::Surface { .. }) {
+            return Err(c.invalid(
+                "wind",
+                "is for surface craft (a submerged body has no topsides)",
+            ));
+        }
+        body.wind_load = Some(WindLoad {
+            frontal_area: c.positive("wind.frontal_area_m2", w.frontal_area_m2)?,
+            lateral_area: c.positive("wind.lateral_area_m2", w.lateral_area_m2)?,
+            length: c.positive("wind.length_m", w.length_m)?,
+            c_x: c.non_negative("wind.c_x", w.c_x)?,
+            c_y: c.non_negative("wind.c_y", w.c_y)?,
+            c_n: c.finite("wind.c_n", w.c_n)?,
+            center: c.vec3("wind.center_m", w.center_m)?,
+        });
+    }
+    if let Some([l, b]) = file.hydrostatics.as_ref().and_then(|h| h.waterplane_m) {
+        body.waterplane = Some([
+            c.positive("hydrostatics.waterplane_m", l)?,
+            c.positive("hydrostatics.waterplane_m", b)?,
+        ]);
     }
     if let Some(hl) = &hy.hull_lift_drag {
         body.hull_lift_drag = Some(HullLiftDrag {

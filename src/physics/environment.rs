@@ -8,8 +8,20 @@ pub struct Environment {
     pub water_density: f64,
     /// Gravity g (m/s²).
     pub gravity: f64,
-    /// Constant, irrotational ocean current, NED (m/s).
+    /// The water's velocity at the vehicle, NED (m/s): the file's constant current, or in a
+    /// scenario's sea the current at the vehicle's depth plus the waves' orbital velocity
+    /// (set every step by src/sea/).
     pub current_ned: Vector3<f64>,
+    /// The water's acceleration at the vehicle, NED (m/s²): the waves' (0 in calm water).
+    pub water_acceleration_ned: Vector3<f64>,
+    /// The wave surface over the vehicle: elevation above the mean level (m, up) and its
+    /// slopes toward north and east (0 in calm water).
+    pub surface_elevation: f64,
+    pub surface_slope_ned: [f64; 2],
+    /// The air's velocity, NED (m/s): the wind (0 in calm air).
+    pub wind_ned: Vector3<f64>,
+    /// Air density ρ_a (kg/m³).
+    pub air_density: f64,
     /// Depth of the flat seafloor (m, positive down from the surface at z = 0).
     pub seafloor_depth: f64,
     /// Air pressure at the surface (Pa).
@@ -24,6 +36,11 @@ impl Default for Environment {
             water_density: 1025.0,
             gravity: 9.81,
             current_ned: Vector3::zeros(),
+            water_acceleration_ned: Vector3::zeros(),
+            surface_elevation: 0.0,
+            surface_slope_ned: [0.0; 2],
+            wind_ned: Vector3::zeros(),
+            air_density: 1.225,
             seafloor_depth: 100.0,
             air_pressure: 101_325.0,
             water_temperature_c: 15.0,

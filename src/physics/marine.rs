@@ -10,6 +10,7 @@ use super::fossen::{
     coriolis_force, coriolis_matrix, restoring_weight_buoyancy, symmetrize, wrench_at,
 };
 use super::hydrodynamics::{CrossFlowDrag, Damping, HullLiftDrag};
+use super::wind_load::WindLoad;
 use super::{BodyDerivative, BodyState, Environment};
 use crate::math::{quat_derivative, quat_to_euler, quat_to_matrix};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
@@ -76,6 +77,11 @@ pub struct MarineBody {
     pub hull_lift_drag: Option<HullLiftDrag>,
     pub restoring: Restoring,
     pub contact: SeafloorContact,
+    /// Wind on the topsides (surface craft whose file gives it).
+    pub wind_load: Option<WindLoad>,
+    /// A surface craft's waterplane (length, beam, m): the span over which it feels the wave
+    /// surface.
+    pub waterplane: Option<[f64; 2]>,
 }
 
 /// Quantities of one evaluation that outputs (IMU, logs) reuse.
@@ -120,6 +126,8 @@ impl MarineBody {
             hull_lift_drag: None,
             restoring,
             contact,
+            wind_load: None,
+            waterplane: None,
         })
     }
 
@@ -148,7 +156,8 @@ impl MarineBody {
         (v_c, nu_r)
     }
 
-    /// Submerged fraction of a hull whose CB is at NED depth `z_cb` (0 above, 1 below).
+    /// Submerged fraction of a hull whose CB is `z_cb` below the water's surface (0 above, 1
+    /// below).
     pub fn submerged_fraction(&self, z_cb: f64) -> f64 {
         match self.restoring {
             Restoring::Submerged { height } => ((z_cb + height / 2.0) / height).clamp(0.0, 1.0),
@@ -166,7 +175,8 @@ impl MarineBody {
     ) -> (Vector6<f64>, f64) {
         match &self.restoring {
             Restoring::Submerged { .. } => {
-                let z_cb = s.position_ned.z + (r * self.r_b).z;
+                // Below the local surface: a wave crest covers a body the trough uncovers.
+                let z_cb = s.position_ned.z + (r * self.r_b).z + env.surface_elevation;
                 let frac = self.submerged_fraction(z_cb);
                 let f = restoring_weight_buoyancy(
                     r,
@@ -182,8 +192,22 @@ impl MarineBody {
                 unbalanced_weights,
                 heave,
             } => {
+                // About the local wave surface (first order: the Froude–Krylov force of waves
+                // long against the hull): the craft's height above it, and its roll and pitch
+                // against the surface's slope across and along the hull.
                 let e = quat_to_euler(&s.attitude);
-                let eta = Vector6::new(0.0, 0.0, s.position_ned.z, e.roll, e.pitch, 0.0);
+                let [sn, se] = env.surface_slope_ned;
+                let (sy, cy) = e.yaw.sin_cos();
+                let along = sn * cy + se * sy;
+                let across = -sn * sy + se * cy;
+                let eta = Vector6::new(
+                    0.0,
+                    0.0,
+                    s.position_ned.z + env.surface_elevation,
+                    e.roll + across.atan(),
+                    e.pitch - along.atan(),
+                    0.0,
+                );
                 let mut f = -(g_matrix * eta);
                 let down_body = r.transpose() * Vector3::z();
                 if *heave == HeaveForce::Vertical {
@@ -245,10 +269,36 @@ impl MarineBody {
         }
         let (restoring, frac) = self.restoring_force(s, &r, env);
         rhs += restoring + self.contact_force(s, &r, env);
+        if let Some(w) = &self.wind_load {
+            rhs += w.force(s, &r, env);
+        }
+        // Accelerating water (waves): the craft's own equation is M_RB·ν̇ = forces, so in
+        // ν_r form it gives up M_RB·ν̇_c; the water's pressure gradient (Froude–Krylov) gives
+        // ρ∇·a back at the centre of buoyancy — all of it for a submerged body, the horizontal
+        // part for a surface craft (whose vertical part is the hydrostatics about the wave
+        // surface above). The added mass acts on ν̇_r: its share of the wave force is there.
+        let a_c = r.transpose() * env.water_acceleration_ned;
+        if a_c != Vector3::zeros() {
+            rhs -= self.m_rb.fixed_columns::<3>(0) * a_c;
+            rhs += match self.restoring {
+                Restoring::Submerged { .. } => {
+                    wrench_at(&(a_c * (env.water_density * self.volume * frac)), &self.r_b)
+                }
+                Restoring::Surface { .. } => {
+                    let horizontal = Vector3::new(
+                        env.water_acceleration_ned.x,
+                        env.water_acceleration_ned.y,
+                        0.0,
+                    );
+                    wrench_at(&(r.transpose() * horizontal * self.mass), &Vector3::zeros())
+                }
+            };
+        }
 
         let nu_r_dot = self.m_inv * rhs;
-        // ν̇ = ν̇_r + ν̇_c, and a current constant in NED turns in body axes: ν̇_c = −ω × v_c.
-        let v_c_dot = -s.rates_body.cross(&v_c);
+        // ν̇ = ν̇_r + ν̇_c: the water's own acceleration, and a current constant in NED turns
+        // in body axes (−ω × v_c).
+        let v_c_dot = a_c - s.rates_body.cross(&v_c);
         MarineEval {
             derivative: BodyDerivative {
                 position_ned: r * s.velocity_body,

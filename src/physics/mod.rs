@@ -9,6 +9,7 @@ pub mod integrator;
 pub mod marine;
 pub mod state;
 pub mod wheeled;
+pub mod wind_load;
 
 pub use environment::Environment;
 pub use marine::{HeaveForce, MarineBody, Restoring};
