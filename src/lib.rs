@@ -11,6 +11,7 @@ pub mod link;
 pub mod math;
 pub mod output;
 pub mod physics;
+pub mod scenario;
 pub mod sea;
 pub mod sensors;
 pub mod sim;

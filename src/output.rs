@@ -1,5 +1,8 @@
-//! Trajectory CSV: `t,x,y,z,phi,theta,psi,u,v,w,p,q,r` then one column per actuator (its
-//! normalised command). Angles in rad, ψ unwrapped so a turning vehicle's heading is continuous.
+//! Trajectory CSV: `t,x,y,z,phi,theta,psi,u,v,w,p,q,r`, one column per actuator (its
+//! normalised command), then the environment at the vehicle: `zeta` (wave elevation at CO,
+//! m, up), `current_n,current_e` (the current, m/s, waves' orbital motion excluded),
+//! `wind_speed_rel,wind_angle_rel` (the relative wind: m/s, and deg from the bow, 90 = from
+//! port, Fossen's γ). Angles in rad, ψ unwrapped so a turning vehicle's heading is continuous.
 
 use crate::math::unwrap_angle;
 use crate::sim::Simulation;
@@ -16,6 +19,7 @@ impl<W: Write> TrajectoryWriter<W> {
         for n in actuator_names {
             write!(out, ",{n}")?;
         }
+        write!(out, ",zeta,current_n,current_e,wind_speed_rel,wind_angle_rel")?;
         writeln!(out)?;
         Ok(Self {
             out,
@@ -54,6 +58,22 @@ impl<W: Write> TrajectoryWriter<W> {
         for c in sim.commands().iter().take(sim.vehicle.actuators.len()) {
             write!(self.out, ",{c:.6}")?;
         }
+        let env = &sim.vehicle.environment;
+        let current = match sim.sea() {
+            Some(_) => sim.local_sea.current,
+            None => env.current_ned,
+        };
+        let r = crate::math::quat_to_matrix(&b.attitude);
+        let (wind_speed, wind_angle) = crate::physics::wind_load::relative_wind(b, &r, env);
+        write!(
+            self.out,
+            ",{:.6},{:.6},{:.6},{:.6},{:.3}",
+            env.surface_elevation,
+            current.x,
+            current.y,
+            wind_speed,
+            wind_angle.to_degrees()
+        )?;
         writeln!(self.out)
     }
 

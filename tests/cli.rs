@@ -39,7 +39,7 @@ fn simulate_writes_the_documented_csv() {
         .collect();
     assert_eq!(
         text.lines().next().unwrap(),
-        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard"
+        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard,zeta,current_n,current_e,wind_speed_rel,wind_angle_rel"
     );
     assert_eq!(rows.len(), 5, "t = 0, 0.25, 0.5, 0.75, 1");
     let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();

@@ -67,6 +67,7 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             args.seconds / el
         );
     }
+    sea_cost(&files, args.seconds)?;
     if args.frames > 0 {
         let path = files
             .iter()
@@ -77,6 +78,92 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         println!(
             "\nArduPilot JSON lockstep over loopback ({}): {frames:.0} frames/s",
             path.display()
+        );
+    }
+    Ok(())
+}
+
+/// What a sea costs per step: the same vehicle calm and in a 100-component JONSWAP sea with
+/// wind and a varying current, timed one after the other.
+fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
+    use crate::sea::waves::{SeawaySpec, Spectrum};
+    use crate::sea::{CurrentProfile, CurrentSpec, SeaSpec, Variation, WindSpec};
+    let sea = SeaSpec {
+        waves: Some(SeawaySpec {
+            spectrum: Spectrum::Jonswap {
+                hs: 0.9,
+                tp: 4.5,
+                gamma: 3.3,
+            },
+            from_deg: 45.0,
+            spreading: 8.0,
+            components: 100,
+            seed: 1,
+        }),
+        wind: Some(WindSpec {
+            speed_m_s: 6.0,
+            from_deg: 45.0,
+            gusts: Some(Variation {
+                speed_sigma_m_s: 1.0,
+                direction_sigma_deg: 10.0,
+                time_constant_s: 10.0,
+            }),
+        }),
+        current: Some(CurrentSpec {
+            speed_m_s: 0.2,
+            toward_deg: 0.0,
+            profile: CurrentProfile::PowerLaw { exponent: 1.0 / 7.0 },
+            variation: Some(Variation {
+                speed_sigma_m_s: 0.02,
+                direction_sigma_deg: 3.0,
+                time_constant_s: 60.0,
+            }),
+        }),
+        seed: 1,
+    };
+    let steps = (seconds * 1000.0).round().max(1.0) as u64;
+    let time = |sim: &mut Simulation| {
+        for i in 0..sim.vehicle.actuators.len() {
+            sim.set_command(i, 0.5);
+        }
+        let start = Instant::now();
+        for _ in 0..steps {
+            sim.step();
+        }
+        start.elapsed().as_secs_f64() * 1e6 / steps as f64
+    };
+    println!(
+        "\n{:<22} {:>12} {:>12} {:>8}  (100 wave components, wind, current)",
+        "in a sea", "calm µs", "sea µs", "ratio"
+    );
+    for name in ["otter.toml", "bluerov2_heavy.toml"] {
+        let Some(path) = files.iter().find(|p| p.ends_with(name)) else {
+            continue;
+        };
+        let mut vehicle = load_vehicle(path)?;
+        if name.starts_with("bluerov2") {
+            // Near the surface, where the waves reach it.
+            let _ = vehicle.place(&crate::start::Start {
+                north: 0.0,
+                east: 0.0,
+                down: 2.0,
+                yaw_deg: None,
+            });
+        }
+        let mut calm = Simulation::new(vehicle.clone(), 1000);
+        let mut wavy = Simulation::new(vehicle, 1000);
+        let mut spec = sea.clone();
+        if name.starts_with("bluerov2") {
+            spec.wind = None;
+        }
+        wavy.set_sea(spec);
+        let (c, w) = (time(&mut calm), time(&mut wavy));
+        println!(
+            "{:<22} {:>12.3} {:>12.3} {:>8.2}",
+            calm.vehicle.name,
+            c,
+            w,
+            w / c
         );
     }
     Ok(())

@@ -56,26 +56,83 @@ pub enum CliError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
 }
 
-/// Loads a vehicle file and, with `--start N,E,D[,YAW_DEG]`, places the vehicle there; with
-/// `--current SPEED,DIR_DEG`, replaces the file's current.
+/// The sea a run meets: a scenario file and the one-off flags, on `run` and `simulate`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct SeaArgs {
+    /// A scenario file (scenarios/*.toml): start pose, waves, wind, current profile.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Waves: `hs=1.5,tp=6[,dir=FROM_DEG][,gamma=3.3][,spread=S][,n=100][,seed=1]` (JONSWAP;
+    /// `kind=pm` for Pierson–Moskowitz), or `kind=regular,h=HEIGHT,t=PERIOD[,dir=FROM_DEG]`.
+    #[arg(long, value_name = "SPEC")]
+    pub waves: Option<String>,
+    /// Wind: SPEED (m/s), the direction it blows FROM (deg, as weather reports give it), and
+    /// optionally the gusts' standard deviation (m/s).
+    #[arg(long, value_name = "SPEED,FROM_DEG[,GUST]")]
+    pub wind: Option<String>,
+}
+
+/// Loads a vehicle file and the sea it meets. `--start N,E,D[,YAW_DEG]` (or the scenario's
+/// `[start]`) places the vehicle; `--current SPEED,DIR_DEG` replaces the file's current (and a
+/// scenario's); `--waves` and `--wind` replace a scenario's.
 fn load_placed(
     path: &std::path::Path,
     start: Option<&str>,
     current: Option<&str>,
-) -> Result<crate::Vehicle, CliError> {
+    sea_args: &SeaArgs,
+) -> Result<(crate::Vehicle, crate::sea::SeaSpec), CliError> {
     let mut vehicle = crate::config::load_vehicle(path)?;
-    if let Some(text) = start {
-        let start: crate::start::Start = text.parse().map_err(CliError::Usage)?;
+    let scenario = match &sea_args.scenario {
+        Some(p) => crate::scenario::load(p)?,
+        None => crate::scenario::Scenario::default(),
+    };
+    let mut sea = scenario.sea;
+    let placed = match start {
+        Some(text) => Some((
+            text.parse::<crate::start::Start>()
+                .map_err(CliError::Usage)?,
+            format!("--start {text}"),
+        )),
+        None => scenario.start.map(|s| {
+            let where_ = sea_args
+                .scenario
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string());
+            (s, format!("{where_}: [start]"))
+        }),
+    };
+    if let Some((start, what)) = placed {
         vehicle
             .place(&start)
-            .map_err(|e| CliError::Usage(format!("--start {text}: {e}")))?;
+            .map_err(|e| CliError::Usage(format!("{what}: {e}")))?;
     }
     if let Some(text) = current {
-        vehicle.environment.current_ned = parse_current(text).map_err(CliError::Usage)?;
+        let c = parse_current(text).map_err(CliError::Usage)?;
+        vehicle.environment.current_ned = c;
+        // The flag is the whole current: a scenario's profile gives way to it.
+        sea.current = None;
     }
-    Ok(vehicle)
+    if let Some(text) = &sea_args.waves {
+        sea.waves = Some(crate::scenario::parse_waves_flag(text)?);
+    }
+    if let Some(text) = &sea_args.wind {
+        sea.wind = Some(crate::scenario::parse_wind_flag(text)?);
+    }
+    if sea.wind.is_some() {
+        if let crate::vehicle::Dynamics::Marine(b) = &vehicle.dynamics {
+            if b.wind_load.is_none() && matches!(b.restoring, crate::physics::Restoring::Surface { .. }) {
+                return Err(CliError::Usage(format!(
+                    "{}: a wind needs the craft's [wind] section (areas and coefficients)",
+                    path.display()
+                )));
+            }
+        }
+    }
+    Ok((vehicle, sea))
 }
 
 /// `SPEED,DIR_DEG`: m/s (zero or more) and the compass direction the water flows toward.

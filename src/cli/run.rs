@@ -31,6 +31,8 @@ pub struct RunArgs {
     /// (0 north, 90 east).
     #[arg(long, value_name = "SPEED,DIR_DEG")]
     pub current: Option<String>,
+    #[command(flatten)]
+    pub sea: super::SeaArgs,
     /// ArduPilot link: also connect to one of the same ArduPilot's MAVLink ports and send it
     /// what the vehicle file's DVL and acoustic positioning measure (VISION_POSITION_DELTA,
     /// DISTANCE_SENSOR, GPS_INPUT): `tcp:HOST:PORT` (SITL's SERIAL1 is tcp:127.0.0.1:5762),
@@ -201,13 +203,20 @@ impl RunOutputs {
 
 /// Loads the vehicle and prepares the simulation and outputs every link uses.
 pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
-    let vehicle = super::load_placed(
+    let (vehicle, sea) = super::load_placed(
         &args.vehicle,
         args.start.as_deref(),
         args.current.as_deref(),
+        &args.sea,
     )?;
-    let sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
-    let outputs = RunOutputs::new(args, &sim)?;
+    let mut sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
+    let calm = sea.is_calm();
+    let described = sea.describe();
+    sim.set_sea(sea);
+    let mut outputs = RunOutputs::new(args, &sim)?;
+    if !calm {
+        outputs.status.event(&format!("sea: {described}"));
+    }
     Ok((sim, outputs))
 }
 

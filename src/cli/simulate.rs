@@ -42,6 +42,8 @@ pub struct SimulateArgs {
     /// (0 north, 90 east).
     #[arg(long, value_name = "SPEED,DIR_DEG")]
     pub current: Option<String>,
+    #[command(flatten)]
+    pub sea: super::SeaArgs,
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -148,10 +150,11 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
-    let vehicle = super::load_placed(
+    let (vehicle, sea) = super::load_placed(
         &args.vehicle,
         args.start.as_deref(),
         args.current.as_deref(),
+        &args.sea,
     )?;
     let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
     let windows = args
@@ -177,6 +180,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
 
     let dt_us = (args.dt * 1e6).round() as u64;
     let mut sim = Simulation::new(vehicle, dt_us);
+    sim.set_sea(sea);
     sim.external_wrench = wrench;
     let end_us = (args.duration * 1e6).round() as u64;
     let every_steps = ((args.every * 1e6 / dt_us as f64).round() as u64).max(1);

@@ -5,9 +5,9 @@
 //!
 //! Waves are deterministic in space and time; wind gusts and the current's slow variation are
 //! seeded Gauss–Markov processes stepped once per physics step. The wave kinematics at the
-//! vehicle are sampled every 10 ms of simulated time and interpolated in between: waves of a
-//! second or longer change by less than 0.1 % over that, and it keeps a 100-component sea
-//! cheap at 1 kHz.
+//! vehicle are sampled every 20 ms of simulated time and interpolated linearly in between: the
+//! error is (ω·Δt)²/8, 0.1 % for a 4 s wave's highest components (3·ω_p), and it keeps a
+//! 100-component sea cheap at 1 kHz.
 
 pub mod processes;
 pub mod waves;
@@ -19,7 +19,7 @@ use rand_pcg::Pcg64Mcg;
 use waves::{Seaway, SeawaySpec, Surface};
 
 /// How often the wave kinematics at the vehicle are evaluated (µs).
-const WAVE_SAMPLE_US: u64 = 10_000;
+const WAVE_SAMPLE_US: u64 = 20_000;
 
 /// How the current changes with depth.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +82,51 @@ impl SeaSpec {
     /// Nothing that moves: the vehicle file's calm environment serves as it is.
     pub fn is_calm(&self) -> bool {
         self.waves.is_none() && self.current.is_none() && self.wind.is_none()
+    }
+
+    /// One line for the status events: what the vehicle is in.
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(w) = &self.waves {
+            let what = match w.spectrum {
+                waves::Spectrum::Jonswap { hs, tp, gamma } => {
+                    format!("JONSWAP Hs {hs} m Tp {tp} s γ {gamma}")
+                }
+                waves::Spectrum::PiersonMoskowitz { hs, tp } => {
+                    format!("Pierson–Moskowitz Hs {hs} m Tp {tp} s")
+                }
+                waves::Spectrum::Regular { height, period } => {
+                    format!("regular H {height} m T {period} s")
+                }
+            };
+            parts.push(format!("waves {what} from {:03.0}°", w.from_deg));
+        }
+        if let Some(w) = &self.wind {
+            parts.push(format!(
+                "wind {} m/s from {:03.0}°{}",
+                w.speed_m_s,
+                w.from_deg,
+                w.gusts
+                    .map(|g| format!(" gusts σ {} m/s", g.speed_sigma_m_s))
+                    .unwrap_or_default()
+            ));
+        }
+        if let Some(c) = &self.current {
+            let profile = match &c.profile {
+                CurrentProfile::Uniform => String::new(),
+                CurrentProfile::PowerLaw { exponent } => format!(", power law {exponent:.3}"),
+                CurrentProfile::Layers(l) => format!(", {} layers", l.len()),
+            };
+            parts.push(format!(
+                "current {} m/s toward {:03.0}°{profile}",
+                c.speed_m_s, c.toward_deg
+            ));
+        }
+        if parts.is_empty() {
+            "calm".to_string()
+        } else {
+            parts.join(", ")
+        }
     }
 }
 

@@ -218,7 +218,8 @@ impl Seaway {
             let theta = c.omega * t - c.kx * p.x - c.ky * p.y + c.phase;
             let (sin, cos) = theta.sin_cos();
             let (horizontal, vertical) = if c.deep {
-                let e = (-c.k * d).exp();
+                // At the surface (where a boat's hull meets the water) e^0: skip the exp.
+                let e = if d == 0.0 { 1.0 } else { (-c.k * d).exp() };
                 (e, e)
             } else {
                 let arg = (c.kh - c.k * d).max(0.0);

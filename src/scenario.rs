@@ -1,0 +1,487 @@
+//! Scenario files (`scenarios/*.toml`, `--scenario FILE`): where a run starts and the sea it
+//! meets — waves, wind, a current with a depth profile — and the one-off flags that say the
+//! same for the common cases (`--waves`, `--wind`, `--current`).
+//!
+//! Closed to unknown keys like vehicle files; errors name the file, the line and the key.
+
+use crate::sea::waves::{SeawaySpec, Spectrum};
+use crate::sea::{CurrentLayer, CurrentProfile, CurrentSpec, SeaSpec, Variation, WindSpec};
+use crate::start::Start;
+use serde::Deserialize;
+use std::path::Path;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    #[serde(default)]
+    pub description: String,
+    /// Seeds the gusts and the current's variation.
+    #[serde(default = "one")]
+    pub seed: u64,
+    pub start: Option<StartSection>,
+    pub waves: Option<WavesSection>,
+    pub wind: Option<WindSection>,
+    pub current: Option<CurrentSection>,
+}
+
+fn one() -> u64 {
+    1
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSection {
+    #[serde(default)]
+    pub north_m: f64,
+    #[serde(default)]
+    pub east_m: f64,
+    #[serde(default)]
+    pub down_m: f64,
+    pub yaw_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpectrumName {
+    Jonswap,
+    PiersonMoskowitz,
+    Regular,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WavesSection {
+    pub spectrum: SpectrumName,
+    /// JONSWAP and Pierson–Moskowitz: significant height (m) and peak period (s).
+    pub hs_m: Option<f64>,
+    pub tp_s: Option<f64>,
+    /// JONSWAP's peak enhancement (3.3 for a North Sea wind sea).
+    #[serde(default = "d_gamma")]
+    pub gamma: f64,
+    /// Regular: height crest to trough (m) and period (s).
+    pub height_m: Option<f64>,
+    pub period_s: Option<f64>,
+    /// Where the waves come from (deg, 0 north, 90 east).
+    #[serde(default)]
+    pub from_deg: f64,
+    /// Directional spreading exponent s (cos^2s); 0: long-crested.
+    #[serde(default)]
+    pub spreading: f64,
+    #[serde(default = "d_components")]
+    pub components: usize,
+    #[serde(default = "one")]
+    pub seed: u64,
+}
+
+fn d_gamma() -> f64 {
+    3.3
+}
+fn d_components() -> usize {
+    100
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariationSection {
+    #[serde(default)]
+    pub speed_sigma_m_s: f64,
+    #[serde(default)]
+    pub direction_sigma_deg: f64,
+    pub time_constant_s: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSection {
+    pub speed_m_s: f64,
+    /// Where it blows from (deg), as weather reports give it.
+    pub from_deg: f64,
+    pub gusts: Option<VariationSection>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ProfileName {
+    #[default]
+    Uniform,
+    PowerLaw,
+    Layers,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerSection {
+    pub depth_m: f64,
+    pub speed_m_s: f64,
+    pub toward_deg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentSection {
+    /// At the surface (uniform, power_law) (m/s); where it flows toward (deg).
+    #[serde(default)]
+    pub speed_m_s: f64,
+    #[serde(default)]
+    pub toward_deg: f64,
+    #[serde(default)]
+    pub profile: ProfileName,
+    /// power_law: v(d) = v·((h − d)/h)^exponent.
+    #[serde(default = "d_exponent")]
+    pub exponent: f64,
+    /// layers: speed and direction at depths, interpolated between.
+    #[serde(default)]
+    pub layers: Vec<LayerSection>,
+    pub variation: Option<VariationSection>,
+}
+
+fn d_exponent() -> f64 {
+    1.0 / 7.0
+}
+
+/// A scenario ready to run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scenario {
+    pub description: String,
+    pub start: Option<Start>,
+    pub sea: SeaSpec,
+}
+
+/// Why a scenario (or a sea flag) cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}:{line}: {key}: {reason}")]
+    Invalid {
+        path: String,
+        line: usize,
+        key: String,
+        reason: String,
+    },
+    #[error("{flag}: {reason}")]
+    Flag { flag: String, reason: String },
+}
+
+struct Checker<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    /// The line of `key` in `table` (`waves`, `current.variation`, `current.layers`), for
+    /// errors: where the value is written, or the table's header when the key was left out.
+    fn line_of(&self, table: &str, key: &str) -> usize {
+        let mut current = String::new();
+        let mut header_line = 1;
+        for (i, raw) in self.text.lines().enumerate() {
+            let line = raw.trim();
+            if line.starts_with('[') {
+                current = line.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+                if current == table {
+                    header_line = i + 1;
+                }
+                continue;
+            }
+            let name = line.split('=').next().unwrap_or("").trim();
+            if current == table && name == key {
+                return i + 1;
+            }
+        }
+        header_line
+    }
+
+    fn invalid(&self, table: &str, key: &str, reason: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            path: self.path.display().to_string(),
+            line: self.line_of(table, key),
+            key: if table.is_empty() {
+                key.to_string()
+            } else {
+                format!("{table}.{key}")
+            },
+            reason: reason.into(),
+        }
+    }
+
+    fn positive(&self, table: &str, key: &str, x: Option<f64>) -> Result<f64, ScenarioError> {
+        match x {
+            Some(v) if v.is_finite() && v > 0.0 => Ok(v),
+            Some(v) => Err(self.invalid(table, key, format!("must be positive, got {v}"))),
+            None => Err(self.invalid(table, key, "is required")),
+        }
+    }
+
+    fn non_negative(&self, table: &str, key: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x.is_finite() && x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.invalid(table, key, format!("must be zero or positive, got {x}")))
+        }
+    }
+
+    fn finite(&self, table: &str, key: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.invalid(table, key, format!("{x} is not a finite number")))
+        }
+    }
+}
+
+/// Reads and validates a scenario file.
+pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    parse(&text, path)
+}
+
+/// Parses and validates scenario text; `path` names it in errors.
+pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+    let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
+    let c = Checker { path, text };
+    let start = match &file.start {
+        None => None,
+        Some(s) => Some(Start {
+            north: c.finite("start", "north_m", s.north_m)?,
+            east: c.finite("start", "east_m", s.east_m)?,
+            down: c.finite("start", "down_m", s.down_m)?,
+            yaw_deg: s
+                .yaw_deg
+                .map(|y| c.finite("start", "yaw_deg", y))
+                .transpose()?,
+        }),
+    };
+    let waves = file.waves.as_ref().map(|w| waves(&c, w)).transpose()?;
+    let wind = match &file.wind {
+        None => None,
+        Some(w) => Some(WindSpec {
+            speed_m_s: c.non_negative("wind", "speed_m_s", w.speed_m_s)?,
+            from_deg: c.finite("wind", "from_deg", w.from_deg)?,
+            gusts: w
+                .gusts
+                .as_ref()
+                .map(|g| variation(&c, "wind.gusts", g))
+                .transpose()?,
+        }),
+    };
+    let current = file.current.as_ref().map(|s| current(&c, s)).transpose()?;
+    Ok(Scenario {
+        description: file.description,
+        start,
+        sea: SeaSpec {
+            waves,
+            current,
+            wind,
+            seed: file.seed,
+        },
+    })
+}
+
+fn waves(c: &Checker, w: &WavesSection) -> Result<SeawaySpec, ScenarioError> {
+    let t = "waves";
+    let spectrum = match w.spectrum {
+        SpectrumName::Jonswap => Spectrum::Jonswap {
+            hs: c.positive(t, "hs_m", w.hs_m)?,
+            tp: c.positive(t, "tp_s", w.tp_s)?,
+            gamma: c.positive(t, "gamma", Some(w.gamma))?,
+        },
+        SpectrumName::PiersonMoskowitz => Spectrum::PiersonMoskowitz {
+            hs: c.positive(t, "hs_m", w.hs_m)?,
+            tp: c.positive(t, "tp_s", w.tp_s)?,
+        },
+        SpectrumName::Regular => Spectrum::Regular {
+            height: c.positive(t, "height_m", w.height_m)?,
+            period: c.positive(t, "period_s", w.period_s)?,
+        },
+    };
+    if w.components == 0 || w.components > 10_000 {
+        return Err(c.invalid(
+            t,
+            "components",
+            format!("must be 1–10000, got {}", w.components),
+        ));
+    }
+    Ok(SeawaySpec {
+        spectrum,
+        from_deg: c.finite(t, "from_deg", w.from_deg)?,
+        spreading: c.non_negative(t, "spreading", w.spreading)?,
+        components: w.components,
+        seed: w.seed,
+    })
+}
+
+fn variation(c: &Checker, t: &str, v: &VariationSection) -> Result<Variation, ScenarioError> {
+    Ok(Variation {
+        speed_sigma_m_s: c.non_negative(t, "speed_sigma_m_s", v.speed_sigma_m_s)?,
+        direction_sigma_deg: c.non_negative(t, "direction_sigma_deg", v.direction_sigma_deg)?,
+        time_constant_s: c.positive(t, "time_constant_s", Some(v.time_constant_s))?,
+    })
+}
+
+fn current(c: &Checker, s: &CurrentSection) -> Result<CurrentSpec, ScenarioError> {
+    let t = "current";
+    let profile = match s.profile {
+        ProfileName::Uniform => CurrentProfile::Uniform,
+        ProfileName::PowerLaw => CurrentProfile::PowerLaw {
+            exponent: c.positive(t, "exponent", Some(s.exponent))?,
+        },
+        ProfileName::Layers => {
+            if s.layers.len() < 2 {
+                return Err(c.invalid(t, "layers", "needs at least two layers"));
+            }
+            let mut layers = Vec::new();
+            for (i, l) in s.layers.iter().enumerate() {
+                let depth = c.non_negative(t, "layers", l.depth_m)?;
+                if layers
+                    .last()
+                    .is_some_and(|p: &CurrentLayer| depth <= p.depth_m)
+                {
+                    return Err(c.invalid(
+                        t,
+                        "layers",
+                        format!("layer {i}: depths must increase ({depth} m)"),
+                    ));
+                }
+                layers.push(CurrentLayer {
+                    depth_m: depth,
+                    speed_m_s: c.non_negative(t, "layers", l.speed_m_s)?,
+                    toward_deg: c.finite(t, "layers", l.toward_deg)?,
+                });
+            }
+            CurrentProfile::Layers(layers)
+        }
+    };
+    Ok(CurrentSpec {
+        speed_m_s: c.non_negative(t, "speed_m_s", s.speed_m_s)?,
+        toward_deg: c.finite(t, "toward_deg", s.toward_deg)?,
+        profile,
+        variation: s
+            .variation
+            .as_ref()
+            .map(|v| variation(c, "current.variation", v))
+            .transpose()?,
+    })
+}
+
+/// `--waves hs=1.5,tp=6[,dir=FROM_DEG][,gamma=3.3][,spread=S][,n=100][,seed=1]` (JONSWAP),
+/// `kind=pm` for Pierson–Moskowitz, or `kind=regular,h=1,t=8[,dir=..]`.
+pub fn parse_waves_flag(text: &str) -> Result<SeawaySpec, ScenarioError> {
+    let flag = format!("--waves {text}");
+    let bad = |reason: String| ScenarioError::Flag {
+        flag: flag.clone(),
+        reason,
+    };
+    let mut kind = "jonswap".to_string();
+    let (mut hs, mut tp, mut gamma, mut h, mut t) = (None, None, 3.3, None, None);
+    let (mut dir, mut spread, mut n, mut seed) = (0.0, 0.0, 100usize, 1u64);
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (key, value) = part
+            .split_once('=')
+            .ok_or_else(|| bad(format!("`{part}`: expected KEY=VALUE")))?;
+        let number = || {
+            value
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(format!("{key} `{value}` is not a number")))
+        };
+        match key {
+            "kind" => kind = value.to_string(),
+            "hs" => hs = Some(number()?),
+            "tp" => tp = Some(number()?),
+            "gamma" => gamma = number()?,
+            "h" => h = Some(number()?),
+            "t" => t = Some(number()?),
+            "dir" => dir = number()?,
+            "spread" => spread = number()?,
+            "n" => n = number()? as usize,
+            "seed" => seed = number()? as u64,
+            other => {
+                return Err(bad(format!(
+                    "unknown key `{other}` (hs, tp, dir, gamma, spread, n, seed, kind, h, t)"
+                )))
+            }
+        }
+    }
+    let need = |x: Option<f64>, key: &str| match x {
+        Some(v) if v > 0.0 => Ok(v),
+        Some(v) => Err(bad(format!("{key} must be positive, got {v}"))),
+        None => Err(bad(format!("{key}= is required"))),
+    };
+    let spectrum = match kind.as_str() {
+        "jonswap" => Spectrum::Jonswap {
+            hs: need(hs, "hs")?,
+            tp: need(tp, "tp")?,
+            gamma: need(Some(gamma), "gamma")?,
+        },
+        "pm" => Spectrum::PiersonMoskowitz {
+            hs: need(hs, "hs")?,
+            tp: need(tp, "tp")?,
+        },
+        "regular" => Spectrum::Regular {
+            height: need(h, "h")?,
+            period: need(t, "t")?,
+        },
+        other => {
+            return Err(bad(format!(
+                "unknown kind `{other}` (jonswap, pm, regular)"
+            )))
+        }
+    };
+    if !(1..=10_000).contains(&n) || spread < 0.0 {
+        return Err(bad("n must be 1–10000 and spread ≥ 0".into()));
+    }
+    Ok(SeawaySpec {
+        spectrum,
+        from_deg: dir,
+        spreading: spread,
+        components: n,
+        seed,
+    })
+}
+
+/// `--wind SPEED,FROM_DEG[,GUST_SIGMA]`: mean speed (m/s), the direction it blows from, and
+/// gusts of this standard deviation (m/s, 10 s time constant).
+pub fn parse_wind_flag(text: &str) -> Result<WindSpec, ScenarioError> {
+    let bad = |reason: String| ScenarioError::Flag {
+        flag: format!("--wind {text}"),
+        reason,
+    };
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if !(2..=3).contains(&parts.len()) {
+        return Err(bad(
+            "expected SPEED,FROM_DEG[,GUST_SIGMA] (m/s, the direction it blows from)".into(),
+        ));
+    }
+    let mut v = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| bad(format!("`{p}` is not a number")))?;
+    }
+    if v[0] < 0.0 || v[2] < 0.0 {
+        return Err(bad("speed and gusts must not be negative".into()));
+    }
+    Ok(WindSpec {
+        speed_m_s: v[0],
+        from_deg: v[1],
+        gusts: (v[2] > 0.0).then_some(Variation {
+            speed_sigma_m_s: v[2],
+            direction_sigma_deg: 10.0,
+            time_constant_s: 10.0,
+        }),
+    })
+}
