@@ -1,0 +1,326 @@
+#!/usr/bin/env python3
+"""Plot a marine-sitl run as one PNG: the track seen from above (east across, north up, equal
+axes), depth, attitude (roll, pitch, yaw in degrees), speeds (u, v, w and the yaw rate) and
+the actuator commands, all against time.
+
+    marine-sitl simulate params/vehicles/remus100.toml --duration 60 --set propeller=1 \\
+        --set rudder=0.5@10:40 --out run.csv
+    python3 tools/plot.py run.csv --out run.png
+    python3 tools/plot.py run.csv --compare tests/reference/pvs_remus100_rudder_stern_steps.csv --relative
+
+Input: a CSV from `marine-sitl simulate --out`, `run --log` or `tools/drive.py --out`
+(columns t,x,y,z,phi,theta,psi,u,v,w,p,q,r, then one per actuator command; angles in rad,
+NED metres; `#` lines are comments, as in tests/reference/), or an MCAP recording from
+`marine-sitl run --record`, whose JSON topics /state {"t","x",…,"r","depth"} and
+/actuators {"t","command":{NAME: value}} it reads (other topics are skipped). A column
+`depth` (a pressure sensor's) is drawn beside z; every other column after r is a command.
+
+--compare OTHER overlays a second run dashed, e.g. a reference trajectory; its commands are
+drawn only where their names match the first run's (the references' u_cmd1… are in their
+own units: rad, rpm). A file with other column names is read with --map / --compare-map
+NAME=COLUMN, e.g. --compare-map x=north --compare-map y=east.
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+
+STATE = ["t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
+# Columns after the state that are measurements, not actuator commands.
+MEASUREMENTS = {"depth"}
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+# Colours per quantity, the same in both runs: the line style tells the runs apart.
+COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
+           "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
+
+
+class InputError(Exception):
+    """A file or argument that cannot be plotted: one line naming it, exit status 2."""
+
+
+@dataclass
+class Run:
+    label: str
+    series: dict  # name -> list of floats: "t", the STATE names, and "depth" if measured
+    command_t: list = field(default_factory=list)
+    commands: dict = field(default_factory=dict)  # actuator name -> values at command_t
+
+
+# ---------------------------------------------------------------------------- reading
+
+
+def parse_mapping(pairs, flag):
+    """NAME=COLUMN pairs into {COLUMN: NAME}: which file column stands for which name."""
+    mapping = {}
+    for pair in pairs or []:
+        name, eq, column = pair.partition("=")
+        if not eq or name not in STATE + sorted(MEASUREMENTS) or not column:
+            raise InputError(f"{flag} {pair}: expected NAME=COLUMN with NAME one of {','.join(STATE)},depth")
+        mapping[column] = name
+    return mapping
+
+
+def number(cell, path, line, column):
+    # An empty cell is a value not known yet (drive.py's depth before the first pressure).
+    if cell.strip() == "":
+        return math.nan
+    try:
+        return float(cell)
+    except ValueError:
+        raise InputError(f"{path} line {line}: column {column}: {cell.strip()!r} is not a number")
+
+
+def read_csv_run(path, mapping, label):
+    try:
+        with open(path, newline="") as f:
+            lines = [(n, line) for n, line in enumerate(f, start=1) if line.strip() and not line.startswith("#")]
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: neither a CSV nor an MCAP file")
+    if not lines:
+        raise InputError(f"{path}: empty (expected a header t,x,y,z,…)")
+    header = [mapping.get(h.strip(), h.strip()) for h in next(csv.reader([lines[0][1]]))]
+    missing = [name for name in STATE if name not in header]
+    if missing:
+        raise InputError(f"{path}: no column {', '.join(missing)} (it has {','.join(header)}; "
+                         f"--map NAME=COLUMN reads another name)")
+    columns = {name: [] for name in header}
+    for n, line in lines[1:]:
+        cells = next(csv.reader([line]))
+        if len(cells) != len(header):
+            raise InputError(f"{path} line {n}: {len(cells)} values for {len(header)} columns")
+        for name, cell in zip(header, cells):
+            columns[name].append(number(cell, path, n, name))
+    if not columns["t"]:
+        raise InputError(f"{path}: no rows after the header")
+    series = {name: columns[name] for name in STATE + sorted(MEASUREMENTS) if name in columns}
+    commands = {name: values for name, values in columns.items() if name not in series}
+    return Run(label, series, columns["t"], commands)
+
+
+def read_mcap_run(path, label):
+    """The JSON topics of a `marine-sitl run --record` file: /state and /actuators."""
+    try:
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+    except ImportError:
+        raise InputError(f"{path}: reading MCAP needs the mcap package (pip install -r tools/requirements.txt)")
+    series = {name: [] for name in STATE + ["depth"]}
+    command_t, commands = [], {}
+    try:
+        with open(path, "rb") as f:
+            for _schema, channel, message in make_reader(f).iter_messages(topics=["/state", "/actuators"]):
+                if channel.message_encoding != "json":
+                    raise InputError(f"{path}: {channel.topic} is {channel.message_encoding}-encoded, not json")
+                data = json.loads(message.data)
+                if channel.topic == "/state":
+                    take_state(series, data, path)
+                else:
+                    take_actuators(command_t, commands, data, path)
+    except McapError as e:
+        raise InputError(f"{path}: not a readable MCAP file ({e})")
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{path}: a message that is not JSON ({e})")
+    if not series["t"]:
+        raise InputError(f"{path}: no /state messages (the JSON topic marine-sitl run --record writes)")
+    if not any(math.isfinite(d) for d in series["depth"]):
+        del series["depth"]
+    return Run(label, series, command_t, commands)
+
+
+def take_state(series, data, path):
+    for name in STATE:
+        if not isinstance(data.get(name), (int, float)):
+            raise InputError(f"{path}: a /state message without a number {name!r}: {json.dumps(data)[:120]}")
+        series[name].append(float(data[name]))
+    depth = data.get("depth")
+    series["depth"].append(float(depth) if isinstance(depth, (int, float)) else math.nan)
+
+
+def take_actuators(command_t, commands, data, path):
+    command = data.get("command")
+    if not isinstance(data.get("t"), (int, float)) or not isinstance(command, dict):
+        raise InputError(f"{path}: an /actuators message without \"t\" and \"command\": {json.dumps(data)[:120]}")
+    command_t.append(float(data["t"]))
+    # An actuator first named in a later message has no value before it.
+    for name in command:
+        commands.setdefault(name, [math.nan] * (len(command_t) - 1))
+    for name, values in commands.items():
+        value = command.get(name)
+        values.append(float(value) if isinstance(value, (int, float)) else math.nan)
+
+
+def read_run(path, mapping, label):
+    try:
+        with open(path, "rb") as f:
+            magic = f.read(len(MCAP_MAGIC))
+    except OSError as e:
+        raise InputError(f"{path}: {e.strerror}")
+    if magic == MCAP_MAGIC:
+        return read_mcap_run(path, label)
+    return read_csv_run(path, mapping, label)
+
+
+# ---------------------------------------------------------------------------- preparing
+
+
+def unwrapped(angles):
+    """Removes 2π jumps, so a heading that turns past ±180° stays continuous."""
+    out, previous = [], None
+    for a in angles:
+        if previous is not None and math.isfinite(a):
+            a += 2.0 * math.pi * round((previous - a) / (2.0 * math.pi))
+        out.append(a)
+        if math.isfinite(a):
+            previous = a
+    return out
+
+
+def make_relative(run):
+    """Position from the run's own start: runs that started in different places compare."""
+    for name in ("x", "y", "z"):
+        first = run.series[name][0]
+        run.series[name] = [v - first for v in run.series[name]]
+    if "depth" in run.series:
+        first = next((d for d in run.series["depth"] if math.isfinite(d)), 0.0)
+        run.series["depth"] = [d - first for d in run.series["depth"]]
+
+
+def degrees(values):
+    return [math.degrees(v) for v in values]
+
+
+# ---------------------------------------------------------------------------- drawing
+
+
+def draw(runs, out, title, relative):
+    try:
+        import matplotlib
+    except ImportError:
+        raise InputError("plotting needs matplotlib (pip install -r tools/requirements.txt)")
+    matplotlib.use("Agg")  # no display needed: write the file only
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    fig = plt.figure(figsize=(13, 10), layout="constrained")
+    grid = fig.add_gridspec(3, 2)
+    axes = {
+        "track": fig.add_subplot(grid[0:2, 0]),
+        "depth": fig.add_subplot(grid[0, 1]),
+        "attitude": fig.add_subplot(grid[1, 1]),
+        "speeds": fig.add_subplot(grid[2, 0]),
+        "commands": fig.add_subplot(grid[2, 1]),
+    }
+    yaw_rate = axes["speeds"].twinx()
+    styles = ["-", "--"]
+    names = list(runs[0].commands)
+    for run, style in zip(runs, styles):
+        draw_run(axes, yaw_rate, run, style, names if run is not runs[0] else None)
+    from_start = " from the start" if relative else ""
+    decorate(axes, yaw_rate, from_start)
+    if title:
+        fig.suptitle(title)
+    if len(runs) > 1:
+        handles = [Line2D([], [], color="black", linestyle=s, label=r.label) for r, s in zip(runs, styles)]
+        fig.legend(handles=handles, loc="outside upper right", ncols=len(runs), frameon=False)
+    try:
+        fig.savefig(out, dpi=90)
+    except OSError as e:
+        raise InputError(f"--out {out}: {e.strerror}")
+    finally:
+        plt.close(fig)
+
+
+def draw_run(axes, yaw_rate, run, style, only_commands):
+    s, t = run.series, run.series["t"]
+    track = axes["track"]
+    track.plot(s["y"], s["x"], style, color="tab:blue", label="track" if style == "-" else None)
+    marks = {"-": ("o", "x"), "--": ("s", "+")}[style]
+    track.plot(s["y"][0], s["x"][0], marks[0], color="tab:green", label="start" if style == "-" else None)
+    track.plot(s["y"][-1], s["x"][-1], marks[1], color="tab:red", markersize=9,
+               label="end" if style == "-" else None)
+    axes["depth"].plot(t, s["z"], style, color="tab:blue", label="z (down)")
+    if "depth" in s:
+        axes["depth"].plot(t, s["depth"], style, color="tab:orange", linewidth=0.8, label="depth (pressure)")
+    for name, colour in zip(["phi", "theta", "psi"], COLOURS):
+        values = unwrapped(s[name]) if name == "psi" else s[name]
+        axes["attitude"].plot(t, degrees(values), style, color=colour, label={"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}[name])
+    for name, colour in zip(["u", "v", "w"], COLOURS):
+        axes["speeds"].plot(t, s[name], style, color=colour, label=name)
+    yaw_rate.plot(t, degrees(s["r"]), style, color="tab:red", linewidth=0.9, label="r (right axis)")
+    for name, colour in zip(runs_command_names(run, only_commands), COLOURS * 4):
+        axes["commands"].plot(run.command_t, run.commands[name], style, color=colour,
+                              drawstyle="steps-post", label=name)
+
+
+def runs_command_names(run, only):
+    """All of the first run's commands; of a compared run, only those the first run has."""
+    return [n for n in run.commands if only is None or n in only]
+
+
+def decorate(axes, yaw_rate, from_start):
+    track = axes["track"]
+    track.set_aspect("equal", adjustable="datalim")
+    track.set(xlabel=f"east (m){from_start}", ylabel=f"north (m){from_start}", title="track")
+    axes["depth"].set(ylabel=f"down (m){from_start}", title="depth")
+    axes["depth"].invert_yaxis()  # deeper is lower on the page
+    axes["attitude"].set(ylabel="deg", title="attitude")
+    axes["speeds"].set(xlabel="t (s)", ylabel="m/s", title="speeds (body) and yaw rate")
+    yaw_rate.set_ylabel("r (°/s)", color="tab:red")
+    axes["commands"].set(xlabel="t (s)", ylabel="command", title="actuator commands")
+    for ax in axes.values():
+        ax.grid(True, alpha=0.3)
+    for name, ax in axes.items():
+        handles, labels = ax.get_legend_handles_labels()
+        if name == "speeds":
+            more = yaw_rate.get_legend_handles_labels()
+            handles, labels = handles + more[0], labels + more[1]
+        unique = {}
+        for label, handle in zip(labels, handles):
+            unique.setdefault(label, handle)  # one entry per quantity, drawn as the first run's
+        if unique:
+            ax.legend(unique.values(), unique.keys(), fontsize="small", loc="best")
+
+
+# ---------------------------------------------------------------------------- main
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="plot.py", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run", help="a trajectory CSV or an MCAP recording")
+    p.add_argument("--out", metavar="PNG", help="the picture to write (default: the input's name with .png)")
+    p.add_argument("--compare", metavar="OTHER", help="a second run (CSV or MCAP) drawn dashed over the first")
+    p.add_argument("--relative", action="store_true",
+                   help="positions from each run's own start (references start at 0, our vehicles where they float)")
+    p.add_argument("--label", help="the first run's name in the legend (default its file name)")
+    p.add_argument("--compare-label", help="the second run's name in the legend (default its file name)")
+    p.add_argument("--map", action="append", metavar="NAME=COLUMN", help="read NAME from the first run's COLUMN")
+    p.add_argument("--compare-map", action="append", metavar="NAME=COLUMN", help="read NAME from the second run's COLUMN")
+    p.add_argument("--title", help="a title over the plots")
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    try:
+        runs = [read_run(args.run, parse_mapping(args.map, "--map"), args.label or os.path.basename(args.run))]
+        if args.compare:
+            label = args.compare_label or os.path.basename(args.compare)
+            runs.append(read_run(args.compare, parse_mapping(args.compare_map, "--compare-map"), label))
+        if args.relative:
+            for run in runs:
+                make_relative(run)
+        out = args.out or os.path.splitext(args.run)[0] + ".png"
+        draw(runs, out, args.title, args.relative)
+    except InputError as e:
+        print(f"plot.py: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
