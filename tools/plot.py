@@ -13,7 +13,7 @@ Input: a CSV from `marine-sitl simulate --out`, `run --log` or `tools/drive.py -
 NED metres; `#` lines are comments, as in tests/reference/), or an MCAP recording from
 `marine-sitl run --record`, whose JSON topics /state {"t","x",…,"r","depth"} and
 /actuators {"t","command":{NAME: value}} it reads (other topics are skipped). A column
-`depth` (a pressure sensor's) is drawn beside z; every other column after r is a command.
+`depth` (a pressure sensor's) is drawn beside z; every other column is a command.
 
 --compare OTHER overlays a second run dashed, e.g. a reference trajectory; its commands are
 drawn only where their names match the first run's (the references' u_cmd1… are in their
@@ -25,6 +25,7 @@ import csv
 import json
 import math
 import os
+import struct
 import sys
 from dataclasses import dataclass, field
 
@@ -73,7 +74,7 @@ def number(cell, path, line, column):
         raise InputError(f"{path} line {line}: column {column}: {cell.strip()!r} is not a number")
 
 
-def read_csv_run(path, mapping, label):
+def read_csv_run(path, mapping, label, map_flag):
     try:
         with open(path, newline="") as f:
             lines = [(n, line) for n, line in enumerate(f, start=1) if line.strip() and not line.startswith("#")]
@@ -85,7 +86,7 @@ def read_csv_run(path, mapping, label):
     missing = [name for name in STATE if name not in header]
     if missing:
         raise InputError(f"{path}: no column {', '.join(missing)} (it has {','.join(header)}; "
-                         f"--map NAME=COLUMN reads another name)")
+                         f"{map_flag} NAME=COLUMN reads another name)")
     columns = {name: [] for name in header}
     for n, line in lines[1:]:
         cells = next(csv.reader([line]))
@@ -119,8 +120,10 @@ def read_mcap_run(path, label):
                     take_state(series, data, path)
                 else:
                     take_actuators(command_t, commands, data, path)
-    except McapError as e:
-        raise InputError(f"{path}: not a readable MCAP file ({e})")
+    except (McapError, OSError, EOFError, struct.error) as e:
+        # A truncated or damaged file (a recording cut short) fails in the reader's seeks
+        # and unpacking as much as in its own checks.
+        raise InputError(f"{path}: not a readable MCAP file ({e or type(e).__name__})")
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: a message that is not JSON ({e})")
     if not series["t"]:
@@ -152,7 +155,7 @@ def take_actuators(command_t, commands, data, path):
         values.append(float(value) if isinstance(value, (int, float)) else math.nan)
 
 
-def read_run(path, mapping, label):
+def read_run(path, mapping, label, map_flag):
     try:
         with open(path, "rb") as f:
             magic = f.read(len(MCAP_MAGIC))
@@ -160,7 +163,7 @@ def read_run(path, mapping, label):
         raise InputError(f"{path}: {e.strerror}")
     if magic == MCAP_MAGIC:
         return read_mcap_run(path, label)
-    return read_csv_run(path, mapping, label)
+    return read_csv_run(path, mapping, label, map_flag)
 
 
 # ---------------------------------------------------------------------------- preparing
@@ -195,6 +198,16 @@ def degrees(values):
 # ---------------------------------------------------------------------------- drawing
 
 
+# One run: plain lines. Two: the first wide and pale, the compared one thin and dashed on top
+# of it, so that where they agree (a good match with a reference) both stay visible.
+ALONE = {"linestyle": "-", "linewidth": 1.3, "alpha": 1.0, "marks": ("o", "x")}
+LINES = [
+    {"linestyle": "-", "linewidth": 2.2, "alpha": 0.6, "marks": ("o", "x")},
+    {"linestyle": "--", "linewidth": 1.1, "alpha": 1.0, "marks": ("s", "+")},
+]
+ATTITUDE_LABELS = {"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}
+
+
 def draw(runs, out, title, relative):
     try:
         import matplotlib
@@ -214,17 +227,16 @@ def draw(runs, out, title, relative):
         "commands": fig.add_subplot(grid[2, 1]),
     }
     yaw_rate = axes["speeds"].twinx()
-    styles = ["-", "--"]
-    names = list(runs[0].commands)
-    for run, style in zip(runs, styles):
-        draw_run(axes, yaw_rate, run, style, names if run is not runs[0] else None)
-    from_start = " from the start" if relative else ""
-    decorate(axes, yaw_rate, from_start)
+    for k, (run, line) in enumerate(zip(runs, LINES if len(runs) > 1 else [ALONE])):
+        only = None if k == 0 else list(runs[0].commands)
+        draw_run(axes, yaw_rate, run, line, only, first=k == 0)
+    decorate(axes, yaw_rate, " from the start" if relative else "")
     if title:
         fig.suptitle(title)
     if len(runs) > 1:
-        handles = [Line2D([], [], color="black", linestyle=s, label=r.label) for r, s in zip(runs, styles)]
-        fig.legend(handles=handles, loc="outside upper right", ncols=len(runs), frameon=False)
+        handles = [Line2D([], [], color="black", linestyle=line["linestyle"], linewidth=line["linewidth"],
+                          alpha=line["alpha"], label=run.label) for run, line in zip(runs, LINES)]
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(runs), frameon=False)
     try:
         fig.savefig(out, dpi=90)
     except OSError as e:
@@ -233,26 +245,28 @@ def draw(runs, out, title, relative):
         plt.close(fig)
 
 
-def draw_run(axes, yaw_rate, run, style, only_commands):
+def draw_run(axes, yaw_rate, run, line, only_commands, first):
     s, t = run.series, run.series["t"]
+    style = {k: line[k] for k in ("linestyle", "linewidth", "alpha")}
+    # Labels from the first run only: each legend names quantities, the figure's names runs.
+    label = (lambda text: text) if first else (lambda text: None)
     track = axes["track"]
-    track.plot(s["y"], s["x"], style, color="tab:blue", label="track" if style == "-" else None)
-    marks = {"-": ("o", "x"), "--": ("s", "+")}[style]
-    track.plot(s["y"][0], s["x"][0], marks[0], color="tab:green", label="start" if style == "-" else None)
-    track.plot(s["y"][-1], s["x"][-1], marks[1], color="tab:red", markersize=9,
-               label="end" if style == "-" else None)
-    axes["depth"].plot(t, s["z"], style, color="tab:blue", label="z (down)")
+    track.plot(s["y"], s["x"], color="tab:blue", label=label("track"), **style)
+    start_mark, end_mark = line["marks"]
+    track.plot(s["y"][0], s["x"][0], start_mark, color="tab:green", label=label("start"))
+    track.plot(s["y"][-1], s["x"][-1], end_mark, color="tab:red", markersize=9, label=label("end"))
+    axes["depth"].plot(t, s["z"], color="tab:blue", label=label("z (down)"), **style)
     if "depth" in s:
-        axes["depth"].plot(t, s["depth"], style, color="tab:orange", linewidth=0.8, label="depth (pressure)")
+        axes["depth"].plot(t, s["depth"], color="tab:orange", label="depth (pressure)", **style)
     for name, colour in zip(["phi", "theta", "psi"], COLOURS):
         values = unwrapped(s[name]) if name == "psi" else s[name]
-        axes["attitude"].plot(t, degrees(values), style, color=colour, label={"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}[name])
+        axes["attitude"].plot(t, degrees(values), color=colour, label=label(ATTITUDE_LABELS[name]), **style)
     for name, colour in zip(["u", "v", "w"], COLOURS):
-        axes["speeds"].plot(t, s[name], style, color=colour, label=name)
-    yaw_rate.plot(t, degrees(s["r"]), style, color="tab:red", linewidth=0.9, label="r (right axis)")
+        axes["speeds"].plot(t, s[name], color=colour, label=label(name), **style)
+    yaw_rate.plot(t, degrees(s["r"]), color="tab:red", label=label("r (right axis)"), **style)
     for name, colour in zip(runs_command_names(run, only_commands), COLOURS * 4):
-        axes["commands"].plot(run.command_t, run.commands[name], style, color=colour,
-                              drawstyle="steps-post", label=name)
+        axes["commands"].plot(run.command_t, run.commands[name], color=colour, drawstyle="steps-post",
+                              label=label(name), **style)
 
 
 def runs_command_names(run, only):
@@ -306,10 +320,13 @@ def parse_args(argv):
 def main(argv=None):
     args = parse_args(argv)
     try:
-        runs = [read_run(args.run, parse_mapping(args.map, "--map"), args.label or os.path.basename(args.run))]
+        mapping, compare_mapping = parse_mapping(args.map, "--map"), parse_mapping(args.compare_map, "--compare-map")
+        if (compare_mapping or args.compare_label) and not args.compare:
+            raise InputError("--compare-map and --compare-label need --compare OTHER")
+        runs = [read_run(args.run, mapping, args.label or os.path.basename(args.run), "--map")]
         if args.compare:
             label = args.compare_label or os.path.basename(args.compare)
-            runs.append(read_run(args.compare, parse_mapping(args.compare_map, "--compare-map"), label))
+            runs.append(read_run(args.compare, compare_mapping, label, "--compare-map"))
         if args.relative:
             for run in runs:
                 make_relative(run)
@@ -318,8 +335,14 @@ def main(argv=None):
     except InputError as e:
         print(f"plot.py: {e}", file=sys.stderr)
         return 2
-    print(f"wrote {out}")
+    print(f"wrote {out} from " + " and ".join(summary(run, runs[0]) for run in runs))
     return 0
+
+
+def summary(run, first):
+    """What was read and drawn, so that a script (and its test) can check it."""
+    drawn = runs_command_names(run, None if run is first else list(first.commands))
+    return f"{run.label} ({len(run.series['t'])} states, {len(drawn)} commands)"
 
 
 if __name__ == "__main__":

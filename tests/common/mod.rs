@@ -32,17 +32,30 @@ pub fn catalogue() -> Vec<String> {
 
 /// True if `python3` can import pymavlink; otherwise says which test is skipped.
 pub fn pymavlink_available(test: &str) -> bool {
-    let have = std::process::Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !have {
+    python_modules_available(&["pymavlink"], test)
+}
+
+/// True if `python3` can import every one of `modules` (tools/requirements.txt); otherwise
+/// says which are missing and which test is skipped.
+pub fn python_modules_available(modules: &[&str], test: &str) -> bool {
+    let missing: Vec<&str> = modules
+        .iter()
+        .copied()
+        .filter(|m| {
+            !std::process::Command::new("python3")
+                .args(["-c", &format!("import {m}")])
+                .status()
+                .map(|s| s.success())
+                .unwrap_or(false)
+        })
+        .collect();
+    if !missing.is_empty() {
         eprintln!(
-            "pymavlink is not installed: skipping {test} (pip install -r tools/requirements.txt)"
+            "{} not installed: skipping {test} (pip install -r tools/requirements.txt)",
+            missing.join(", ")
         );
     }
-    have
+    missing.is_empty()
 }
 
 /// Builds a vehicle from TOML text as if it were a file in `params/vehicles/`.
