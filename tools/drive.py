@@ -342,10 +342,10 @@ def send_outputs(link, kind, values, time_usec):
 class Observer:
     """Turns the vehicle's messages into state rows, printed once a second and saved."""
 
-    def __init__(self, env, out_writer, pattern):
+    def __init__(self, env, out_writer, width):
         self.env = env
         self.out = out_writer
-        self.pattern = pattern
+        self.sent = [0] * width  # the outputs last sent, saved beside each state
         self.first_time_us = None
         self.now_us = None
         self.state = None  # the latest row as a dict
@@ -398,7 +398,7 @@ class Observer:
         self.messages += 1
         if self.out is not None:
             row = [t, north, east, down, roll, pitch, yaw, u, v, w, msg.rollspeed, msg.pitchspeed, msg.yawspeed, self.depth]
-            self.out.writerow([f"{x:.6f}" for x in row] + [f"{x:g}" for x in self.pattern.at(t)])
+            self.out.writerow([f"{x:.6f}" for x in row] + [f"{x:g}" for x in self.sent])
 
     def print_line(self):
         s = self.state
@@ -418,7 +418,7 @@ class Observer:
 def drive(args, pattern, env, out_writer):
     mavutil = import_mavutil()
     link = open_link(mavutil, args.connect)
-    watch = Observer(env, out_writer, pattern)
+    watch = Observer(env, out_writer, pattern.width)
     end = args.duration if args.duration is not None else pattern.end()
     timeout = args.timeout if args.timeout is not None else 10.0 + 3.0 * end
     started = time.monotonic()
@@ -442,7 +442,8 @@ def drive(args, pattern, env, out_writer):
             link.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             next_heartbeat = wall + 1.0
         if wall - started >= next_send:
-            send_outputs(link, pattern.kind, pattern.at(now()), int(now() * 1e6))
+            watch.sent = pattern.at(now())
+            send_outputs(link, pattern.kind, watch.sent, int(now() * 1e6))
             # One period on, or now if the loop fell behind: never a burst of stale ones.
             next_send = max(next_send + 1.0 / args.rate, wall - started)
         receive(link, watch)
@@ -518,26 +519,36 @@ def parse_args(argv):
     return args
 
 
+# The columns of `marine-sitl simulate --out`, then the pressure sensor's depth.
+OUT_COLUMNS = "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,depth".split(",")
+
+
+def open_output(path):
+    try:
+        return open(path, "w", newline="")
+    except OSError as e:
+        raise UsageError(f"--out {path}: {e.strerror}")
+
+
 def main(argv=None):
     try:
         args = parse_args(argv)
         pattern = build_pattern(args)
         if args.duration is None and pattern.end() is None:
             raise UsageError("the pattern has no end: give --duration or windows @T0:T1")
+        if args.duration is None and pattern.end() <= 0.0:
+            raise UsageError("the pattern ends at 0 s: give --duration or a later last row")
         env = load_environment(args)
-        if args.out:
-            try:
-                out_file = open(args.out, "w", newline="")
-            except OSError as e:
-                raise UsageError(f"--out {args.out}: {e.strerror}")
-        else:
-            out_file = None
-        with out_file or open(os.devnull, "w") as f:
+        out_file = open_output(args.out) if args.out else None
+        try:
             writer = None
             if out_file is not None:
-                writer = csv.writer(f)
-                writer.writerow("t,x,y,z,phi,theta,psi,u,v,w,p,q,r,depth".split(",") + pattern.column_names())
+                writer = csv.writer(out_file)
+                writer.writerow(OUT_COLUMNS + pattern.column_names())
             drive(args, pattern, env, writer)
+        finally:
+            if out_file is not None:
+                out_file.close()
     except UsageError as e:
         print(f"drive.py: {e}", file=sys.stderr)
         return 2

@@ -30,7 +30,7 @@ import sys
 from dataclasses import dataclass, field
 
 STATE = ["t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
-# Columns after the state that are measurements, not actuator commands.
+# Columns beside the state that are measurements, not actuator commands.
 MEASUREMENTS = {"depth"}
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 # Colours per quantity, the same in both runs: the line style tells the runs apart.
@@ -162,6 +162,8 @@ def read_run(path, mapping, label, map_flag):
     except OSError as e:
         raise InputError(f"{path}: {e.strerror}")
     if magic == MCAP_MAGIC:
+        if mapping:
+            raise InputError(f"{map_flag} renames CSV columns; {path} is an MCAP recording")
         return read_mcap_run(path, label)
     return read_csv_run(path, mapping, label, map_flag)
 
