@@ -32,6 +32,10 @@ from dataclasses import dataclass, field
 STATE = ["t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
 # Columns beside the state that are measurements, not actuator commands.
 MEASUREMENTS = {"depth"}
+# The environment at the vehicle that `simulate`/`run --log` add after the commands (read,
+# not drawn), and text columns (the active faults).
+ENVIRONMENT = {"zeta", "current_n", "current_e", "wind_speed_rel", "wind_angle_rel"}
+TEXT = {"faults"}
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 # Colours per quantity, the same in both runs: the line style tells the runs apart.
 COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
@@ -93,11 +97,13 @@ def read_csv_run(path, mapping, label, map_flag):
         if len(cells) != len(header):
             raise InputError(f"{path} line {n}: {len(cells)} values for {len(header)} columns")
         for name, cell in zip(header, cells):
-            columns[name].append(number(cell, path, n, name))
+            if name not in TEXT:
+                columns[name].append(number(cell, path, n, name))
     if not columns["t"]:
         raise InputError(f"{path}: no rows after the header")
     series = {name: columns[name] for name in STATE + sorted(MEASUREMENTS) if name in columns}
-    commands = {name: values for name, values in columns.items() if name not in series}
+    commands = {name: values for name, values in columns.items()
+                if name not in series and name not in ENVIRONMENT and name not in TEXT}
     return Run(label, series, columns["t"], commands)
 
 
