@@ -19,7 +19,10 @@ impl<W: Write> TrajectoryWriter<W> {
         for n in actuator_names {
             write!(out, ",{n}")?;
         }
-        write!(out, ",zeta,current_n,current_e,wind_speed_rel,wind_angle_rel")?;
+        write!(
+            out,
+            ",zeta,current_n,current_e,wind_speed_rel,wind_angle_rel"
+        )?;
         writeln!(out)?;
         Ok(Self {
             out,

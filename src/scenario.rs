@@ -182,7 +182,10 @@ impl Checker<'_> {
         for (i, raw) in self.text.lines().enumerate() {
             let line = raw.trim();
             if line.starts_with('[') {
-                current = line.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+                current = line
+                    .trim_matches(|c| c == '[' || c == ']')
+                    .trim()
+                    .to_string();
                 if current == table {
                     header_line = i + 1;
                 }

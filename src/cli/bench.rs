@@ -112,7 +112,9 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
         current: Some(CurrentSpec {
             speed_m_s: 0.2,
             toward_deg: 0.0,
-            profile: CurrentProfile::PowerLaw { exponent: 1.0 / 7.0 },
+            profile: CurrentProfile::PowerLaw {
+                exponent: 1.0 / 7.0,
+            },
             variation: Some(Variation {
                 speed_sigma_m_s: 0.02,
                 direction_sigma_deg: 3.0,

@@ -124,7 +124,9 @@ fn load_placed(
     }
     if sea.wind.is_some() {
         if let crate::vehicle::Dynamics::Marine(b) = &vehicle.dynamics {
-            if b.wind_load.is_none() && matches!(b.restoring, crate::physics::Restoring::Surface { .. }) {
+            if b.wind_load.is_none()
+                && matches!(b.restoring, crate::physics::Restoring::Surface { .. })
+            {
                 return Err(CliError::Usage(format!(
                     "{}: a wind needs the craft's [wind] section (areas and coefficients)",
                     path.display()
