@@ -64,6 +64,8 @@ struct Case {
     /// (`--ardupilot-mavlink` to SERIAL1, `sub-dvl-ugps.parm`), a 0.2 m/s current toward the
     /// east, and POSHOLD for 80 s instead of the sticks.
     dvl_hold: bool,
+    /// A scenario file for marine-sitl (`--scenario`): the same checks in a sea.
+    scenario: Option<&'static str>,
 }
 
 /// Kills its processes when the case ends, however it ends.
@@ -330,6 +332,12 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     if let Some(start) = case.start {
         sim_args.extend(["--start".into(), start.into()]);
     }
+    if let Some(file) = case.scenario {
+        sim_args.extend([
+            "--scenario".into(),
+            repo().join("scenarios").join(file).display().to_string(),
+        ]);
+    }
     if case.dvl_hold {
         sim_args.extend([
             "--current".into(),
@@ -538,7 +546,7 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
         rows.extend(judge_dvl_hold(&flight, &truth, &text));
     }
     if case.mission {
-        rows.extend(judge_mission(&flight, &truth));
+        rows.extend(judge_mission(&flight, &truth, case.scenario.is_some()));
     }
     if !flight.ok || rows.iter().any(|r| !r.pass) {
         eprintln!(
@@ -759,7 +767,7 @@ fn judge_dvl_hold(flight: &Flight, truth: &Truth, pilot: &str) -> Vec<Row> {
 /// track within 5 m of the route (the legs as a polyline, so a corner the autopilot cuts by
 /// turning early is on it); and the heading within 10° rms of each leg's bearing over the
 /// leg's straight part (5 m past the corner to 5 m before the next one, where autopilots turn).
-fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
+fn judge_mission(flight: &Flight, truth: &Truth, in_sea: bool) -> Vec<Row> {
     let Some((a, b)) = flight.mission else {
         let seqs: Vec<u32> = flight.reached.iter().map(|r| r.0).collect();
         return vec![Row::new(
@@ -831,6 +839,29 @@ fn judge_mission(flight: &Flight, truth: &Truth) -> Vec<Row> {
             .collect::<Vec<_>>()
             .join("/")
     };
+    if in_sea {
+        // Waves and a crosswind: the autopilot crabs to hold its track and yaws with the
+        // seas, so the heading is reported with the track, not judged against the leg.
+        return vec![
+            Row::new(
+                "AUTO: waypoints reached",
+                worst_pass <= 5.0,
+                format!(
+                    "4/4 reported, passed within {} m, {:.0} s",
+                    fmt(&closest),
+                    b - a
+                ),
+            ),
+            Row::new(
+                "AUTO: track within 8 m in a sea",
+                worst_track <= 8.0,
+                format!(
+                    "worst {worst_track:.2} m off the route; heading rms per leg {}°",
+                    fmt(&rms)
+                ),
+            ),
+        ];
+    }
     vec![
         Row::new(
             "AUTO: waypoints reached",
@@ -912,6 +943,7 @@ fn ardusub_case(
         start: None,
         offboard: false,
         dvl_hold: false,
+        scenario: None,
     }
 }
 
@@ -972,6 +1004,7 @@ fn rover_case(
         start: None,
         offboard: false,
         dvl_hold: false,
+        scenario: None,
     }
 }
 
@@ -985,6 +1018,25 @@ fn rover_boat_skid_otter() {
             BOAT,
         ),
         43,
+    );
+}
+
+#[test]
+fn rover_boat_skid_otter_in_sea_state_3() {
+    // The square in scenarios/sea_state_3_boats.toml: waves of Hs 0.9 m and a 6 m/s wind, both
+    // from the north-east, a 0.15 m/s current.
+    matrix(
+        Case {
+            scenario: Some("sea_state_3_boats.toml"),
+            // No stick checks: the wind sets the boat sideways as it goes.
+            ..rover_case(
+                "otter.toml",
+                "Rover boat, skid steering, sea state 3",
+                &["rover.parm", "rover-skid.parm"],
+                &[],
+            )
+        },
+        52,
     );
 }
 
