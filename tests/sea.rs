@@ -88,6 +88,7 @@ fn an_elevation_record_has_the_spectrums_significant_height_and_peak_period() {
             .unwrap();
         let omegas = bins;
         let tp_measured = 2.0 * PI / omegas[peak];
+        eprintln!("Hs {hs_measured:.3} m for {hs}, Tp {tp_measured:.2} s for {tp}");
         assert!(
             (tp_measured - tp).abs() / tp < 0.05,
             "Tp {tp_measured} for {tp}"
@@ -170,6 +171,12 @@ fn a_small_boat_rides_long_waves_heaving_with_them_and_pitching_with_their_slope
     let k = (2.0 * PI / period).powi(2) / G;
     let slope = (height / 2.0 * k).atan();
     let pitch = (p_hi - p_lo) / 2.0;
+    eprintln!(
+        "heave ±{heave:.4} m for ±{:.3}; pitch ±{:.3}° for a slope of {:.3}°",
+        height / 2.0,
+        pitch.to_degrees(),
+        slope.to_degrees()
+    );
     assert!(
         (pitch - slope).abs() / slope < 0.10,
         "pitch ±{pitch} vs slope {slope}"
@@ -212,6 +219,7 @@ fn a_deep_rov_does_not_feel_waves_that_move_a_shallow_one() {
     let sea = regular(1.0, 4.0);
     let deep = drift_from_calm(20.0, sea.clone(), 20.0);
     let shallow = drift_from_calm(1.0, sea, 20.0);
+    eprintln!("off the calm path: {deep:.4} m at 20 m, {shallow:.3} m at 1 m");
     assert!(deep < 0.01, "at 20 m it moved {deep} m off its calm path");
     assert!(shallow > 0.2, "at 1 m it moved only {shallow} m");
 }
