@@ -7,6 +7,7 @@
 pub mod actuators;
 pub mod cli;
 pub mod config;
+pub mod faults;
 pub mod link;
 pub mod math;
 pub mod output;

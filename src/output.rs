@@ -1,5 +1,12 @@
-//! Trajectory CSV: `t,x,y,z,phi,theta,psi,u,v,w,p,q,r` then one column per actuator (its
-//! normalised command). Angles in rad, ψ unwrapped so a turning vehicle's heading is continuous.
+//! Trajectory CSV. The columns, in this order (new columns go at the end, so that readers by
+//! position keep working):
+//!
+//! 1. `t,x,y,z,phi,theta,psi,u,v,w,p,q,r`: time (s), NED position (m), Euler angles (rad, ψ
+//!    unwrapped so a turning vehicle's heading is continuous), body velocities and rates;
+//! 2. one column per actuator, named as in the vehicle file: its normalised command as
+//!    received (before any fault acts on it);
+//! 3. `faults`: the faults active at that time, `TARGET:KIND[=VALUE]` as `--fault` writes
+//!    them, `;`-separated, empty when none.
 
 use crate::math::unwrap_angle;
 use crate::sim::Simulation;
@@ -16,7 +23,7 @@ impl<W: Write> TrajectoryWriter<W> {
         for n in actuator_names {
             write!(out, ",{n}")?;
         }
-        writeln!(out)?;
+        writeln!(out, ",faults")?;
         Ok(Self {
             out,
             last_psi: None,
@@ -53,6 +60,11 @@ impl<W: Write> TrajectoryWriter<W> {
         )?;
         for c in sim.commands().iter().take(sim.vehicle.actuators.len()) {
             write!(self.out, ",{c:.6}")?;
+        }
+        write!(self.out, ",")?;
+        for (i, f) in sim.faults().active().enumerate() {
+            let sep = if i == 0 { "" } else { ";" };
+            write!(self.out, "{sep}{}:{}", f.target, f.kind_text())?;
         }
         writeln!(self.out)
     }

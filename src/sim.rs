@@ -1,10 +1,11 @@
 //! The simulation: a vehicle, its state, integer simulation time, and the commands it is
 //! driven by. Clock policy (lockstep, real time, as fast as possible) belongs to the callers.
 
-use crate::actuators::{PerActuator, MAX_ACTUATORS};
+use crate::actuators::{ActuatorKind, PerActuator, MAX_ACTUATORS};
+use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::rk4_step;
-use crate::vehicle::{Dynamics, SimState, Vehicle};
+use crate::vehicle::{Drive, Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 /// Default physics step (µs): 1 kHz.
@@ -47,6 +48,10 @@ pub struct Simulation {
     pub external_wrench: Vector6<f64>,
     pub input_stats: InputStats,
     pub steps: u64,
+    /// Charge drawn from the battery since the start (Ah), for its voltage to fall.
+    pub charge_used_ah: f64,
+    /// Faults on the timeline (none unless set): updated at the start of every step.
+    faults: FaultPlan,
 }
 
 impl Simulation {
@@ -61,17 +66,78 @@ impl Simulation {
             external_wrench: Vector6::zeros(),
             input_stats: InputStats::default(),
             steps: 0,
+            charge_used_ah: 0.0,
+            faults: FaultPlan::default(),
         };
         sim.settle_instant_actuators();
         sim
     }
 
-    /// Back to the initial state at time 0, commands zero.
+    /// Back to the initial state at time 0, commands zero, the battery full, the faults'
+    /// timeline from its start.
     pub fn reset(&mut self) {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
         self.commands = [0.0; MAX_ACTUATORS];
+        self.charge_used_ah = 0.0;
+        self.faults.restart();
+        self.update_faults(0);
         self.settle_instant_actuators();
+    }
+
+    /// Puts these faults on the timeline; those whose window holds the current time are
+    /// active from the next step.
+    pub fn set_faults(&mut self, plan: FaultPlan) {
+        self.faults = plan;
+        self.update_faults(self.time_us);
+        self.settle_instant_actuators();
+    }
+
+    pub fn faults(&self) -> &FaultPlan {
+        &self.faults
+    }
+
+    /// The faults' activity at `t_us`, the start of the next step. A stuck actuator captures
+    /// its command as the faults until now shaped it.
+    fn update_faults(&mut self, t_us: u64) {
+        if self.faults.is_empty() {
+            return;
+        }
+        let (mut commands, mut gains) = (self.commands, [1.0; MAX_ACTUATORS]);
+        self.faults.shape_commands(&mut commands, &mut gains);
+        self.faults.update(t_us, &self.state.actuators, &commands);
+    }
+
+    /// What the actuators are given now: the commands through the active faults, the
+    /// battery's voltage after the charge drawn, the targets, the gains on their forces.
+    pub fn drive(&self) -> Drive {
+        if self.faults.is_empty() {
+            return self.vehicle.drive(&self.commands, self.charge_used_ah);
+        }
+        let (mut commands, mut gains) = (self.commands, [1.0; MAX_ACTUATORS]);
+        self.faults.shape_commands(&mut commands, &mut gains);
+        for (i, a) in self.vehicle.actuators.iter().enumerate() {
+            // A command input (a rover's wheel speed) has no force of its own to scale.
+            if matches!(a.kind, ActuatorKind::Input) {
+                commands[i] *= gains[i];
+            }
+        }
+        let mut drive = self.vehicle.drive(&commands, self.charge_used_ah);
+        drive.gains = gains;
+        self.faults.hold_targets(&mut drive.targets);
+        drive
+    }
+
+    /// The actuators' generalised force on the body now (N, N·m at CO, body axes), faults
+    /// included; zero for a wheeled robot.
+    pub fn actuator_wrench(&self) -> Vector6<f64> {
+        match &self.vehicle.dynamics {
+            Dynamics::Marine(body) => {
+                self.vehicle
+                    .actuator_wrench(body, &self.state, &self.drive())
+            }
+            Dynamics::Wheeled(_) => Vector6::zeros(),
+        }
     }
 
     pub fn commands(&self) -> &PerActuator {
@@ -96,26 +162,23 @@ impl Simulation {
         self.commands[index] = v;
     }
 
-    /// Actuators without dynamics take their target at once; returns the voltage and the
-    /// targets, which hold for the whole step (the commands do).
-    fn settle_instant_actuators(&mut self) -> (f64, PerActuator) {
-        let voltage = self.vehicle.voltage(&self.commands);
-        let targets = self.vehicle.actuator_targets(&self.commands, voltage);
+    /// Actuators without dynamics take their target at once; returns what the actuators are
+    /// given, which holds for the whole step (the commands do).
+    fn settle_instant_actuators(&mut self) -> Drive {
+        let drive = self.drive();
         for (i, a) in self.vehicle.actuators.iter().enumerate() {
             if a.is_instant() {
-                self.state.actuators[i] = targets[i];
+                self.state.actuators[i] = drive.targets[i];
             }
         }
-        (voltage, targets)
+        drive
     }
 
     fn integrate(&mut self, h: f64) {
-        let (voltage, targets) = self.settle_instant_actuators();
-        let (vehicle, commands, external) = (&self.vehicle, &self.commands, &self.external_wrench);
+        let drive = self.settle_instant_actuators();
+        let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         self.state = rk4_step(&self.state, h, |s| {
-            vehicle
-                .derivative(s, commands, &targets, external, voltage)
-                .0
+            vehicle.derivative(s, &drive, external).0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
@@ -124,6 +187,7 @@ impl Simulation {
             self.state.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
             self.state.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
         }
+        self.charge_used_ah += drive.current * h / 3600.0;
         self.steps += 1;
     }
 
@@ -131,32 +195,31 @@ impl Simulation {
     pub fn step(&mut self) {
         self.integrate(self.dt_us as f64 * 1e-6);
         self.time_us += self.dt_us;
+        self.update_faults(self.time_us);
     }
 
-    /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`.
+    /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`. Faults
+    /// are updated at each sub-step's start, to the whole µs.
     pub fn advance(&mut self, duration_us: u64) {
         if duration_us == 0 {
             return;
         }
         let n = duration_us.div_ceil(self.dt_us);
         let h = duration_us as f64 * 1e-6 / n as f64;
-        for _ in 0..n {
+        let t0 = self.time_us;
+        for i in 1..=n {
             self.integrate(h);
+            let elapsed = (u128::from(i) * u128::from(duration_us) / u128::from(n)) as u64;
+            self.update_faults(t0 + elapsed);
         }
         self.time_us += duration_us;
     }
 
     /// The vehicle as sensors and logs see it now.
     pub fn kinematics(&self) -> Kinematics {
-        let voltage = self.vehicle.voltage(&self.commands);
-        let targets = self.vehicle.actuator_targets(&self.commands, voltage);
-        let (d, eval) = self.vehicle.derivative(
-            &self.state,
-            &self.commands,
-            &targets,
-            &self.external_wrench,
-            voltage,
-        );
+        let (d, eval) = self
+            .vehicle
+            .derivative(&self.state, &self.drive(), &self.external_wrench);
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
         let acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);

@@ -60,6 +60,18 @@ pub struct Vehicle {
     pub sensors: SensorsSection,
 }
 
+/// What the actuators are given for one step: the commands they act on (after any fault),
+/// their targets, the gain on each one's force (1 unless a fault lowers it), and the
+/// battery's voltage at the thrusters and the current they draw. Constant over the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    pub commands: PerActuator,
+    pub targets: PerActuator,
+    pub gains: PerActuator,
+    pub voltage: f64,
+    pub current: f64,
+}
+
 /// The integrated state: the body, one state per actuator, and a wheeled robot's joints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimState {
@@ -139,19 +151,40 @@ impl Vehicle {
         self.actuators.iter().position(|a| a.name == name)
     }
 
-    /// Voltage at the thrusters for these commands (battery sag, if modelled).
+    /// Voltage at the thrusters for these commands, from a fresh battery (sag, if modelled).
     pub fn voltage(&self, commands: &PerActuator) -> f64 {
+        self.electrical(commands, 0.0).0
+    }
+
+    /// Voltage at the thrusters and the current they draw (A) for these commands, after
+    /// `used_ah` has been drawn from the battery. Without a battery: the fixed voltage, and
+    /// no current counted.
+    pub fn electrical(&self, commands: &PerActuator, used_ah: f64) -> (f64, f64) {
         match &self.battery {
-            None => self.fixed_voltage,
+            None => (self.fixed_voltage, 0.0),
             Some(b) => {
+                let ocv = b.open_circuit_voltage_after(used_ah);
                 let current: f64 = self
                     .actuators
                     .iter()
                     .zip(commands.iter())
-                    .map(|(a, c)| a.current(*c, b.open_circuit_voltage))
+                    .map(|(a, c)| a.current(*c, ocv))
                     .sum();
-                b.terminal_voltage(current)
+                (b.terminal_voltage(used_ah, current), current)
             }
+        }
+    }
+
+    /// What the actuators are given for one step under these commands, with nothing wrong:
+    /// each force at full gain.
+    pub fn drive(&self, commands: &PerActuator, used_ah: f64) -> Drive {
+        let (voltage, current) = self.electrical(commands, used_ah);
+        Drive {
+            commands: *commands,
+            targets: self.actuator_targets(commands, voltage),
+            gains: [1.0; MAX_ACTUATORS],
+            voltage,
+            current,
         }
     }
 
@@ -167,19 +200,23 @@ impl Vehicle {
     /// Sum of the actuators' generalised forces at a state. A submerged vehicle's actuators
     /// lose their force as they leave the water ([`immersion`]); a surface craft's stay at
     /// their draft.
-    pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, voltage: f64) -> Vector6<f64> {
+    /// Each actuator's force is scaled by its gain in `drive` (1, or a fault's efficiency).
+    pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, drive: &Drive) -> Vector6<f64> {
         let r = quat_to_matrix(&s.body.attitude);
         let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
         let ctx = FlowContext {
             velocity_r: nu_r.fixed_rows::<3>(0).into(),
             rates: s.body.rates_body,
             water_density: self.environment.water_density,
-            voltage,
+            voltage: drive.voltage,
         };
         let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
         let mut tau = Vector6::zeros();
-        for (a, x) in self.actuators.iter().zip(s.actuators.iter()) {
-            let wrench = a.wrench(*x, &ctx);
+        for ((a, x), gain) in self.actuators.iter().zip(&s.actuators).zip(&drive.gains) {
+            if *gain == 0.0 {
+                continue;
+            }
+            let wrench = a.wrench(*x, &ctx) * *gain;
             tau += match a.position() {
                 Some(p) if can_breach => wrench * immersion(s.body.position_ned.z + (r * p).z),
                 _ => wrench,
@@ -197,23 +234,21 @@ impl Vehicle {
         targets
     }
 
-    /// The full derivative under actuator commands (and their targets) and an external body
-    /// wrench (the wrench acts on marine craft only: a wheeled robot moves with its wheels).
+    /// The full derivative under what the actuators are given and an external body wrench
+    /// (the wrench acts on marine craft only: a wheeled robot moves with its wheels).
     pub fn derivative(
         &self,
         s: &SimState,
-        commands: &PerActuator,
-        targets: &PerActuator,
+        drive: &Drive,
         external: &Vector6<f64>,
-        voltage: f64,
     ) -> (SimDerivative, MarineEval) {
         let mut actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
-            actuators[i] = a.state_rate(s.actuators[i], targets[i]);
+            actuators[i] = a.state_rate(s.actuators[i], drive.targets[i]);
         }
         match &self.dynamics {
             Dynamics::Marine(body) => {
-                let tau = external + self.actuator_wrench(body, s, voltage);
+                let tau = external + self.actuator_wrench(body, s, drive);
                 let eval = body.evaluate(&s.body, &tau, &self.environment);
                 (
                     SimDerivative {
@@ -225,7 +260,7 @@ impl Vehicle {
                 )
             }
             Dynamics::Wheeled(robot) => {
-                let derivative = wheeled_derivative(robot, s, commands, actuators);
+                let derivative = wheeled_derivative(robot, s, &drive.commands, actuators);
                 (
                     derivative,
                     MarineEval {

@@ -277,7 +277,7 @@ fn the_run_command_serves_ardupilot_end_to_end() {
     let header = text.lines().next().unwrap();
     assert_eq!(
         header,
-        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,motor1,motor2,motor3,motor4,motor5,motor6"
+        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,motor1,motor2,motor3,motor4,motor5,motor6,faults"
     );
     let _ = std::fs::remove_file(log);
 }

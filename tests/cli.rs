@@ -32,14 +32,19 @@ fn simulate_writes_the_documented_csv() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&out).unwrap();
     let _ = std::fs::remove_file(&out);
+    // The last column, `faults`, is text: empty without any.
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .map(|l| {
+            let (numbers, faults) = l.rsplit_once(',').unwrap();
+            assert_eq!(faults, "");
+            numbers.split(',').map(|x| x.parse().unwrap()).collect()
+        })
         .collect();
     assert_eq!(
         text.lines().next().unwrap(),
-        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard"
+        "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard,faults"
     );
     assert_eq!(rows.len(), 5, "t = 0, 0.25, 0.5, 0.75, 1");
     let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();

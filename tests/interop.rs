@@ -112,14 +112,15 @@ impl Truth {
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
         let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-        // The last row may be cut short where the run was stopped.
+        // The last row may be cut short where the run was stopped. Text columns (`faults`)
+        // read as NaN: only the numeric ones are picked.
         let rows: Vec<Vec<f64>> = lines
-            .filter_map(|l| {
+            .map(|l| {
                 l.split(',')
-                    .map(|v| v.parse().ok())
-                    .collect::<Option<Vec<f64>>>()
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect::<Vec<f64>>()
             })
-            .filter(|r| r.len() == header.len())
+            .filter(|r| r.len() == header.len() && !r[0].is_nan())
             .collect();
         let pick = |name: &str| {
             let c = col(name);

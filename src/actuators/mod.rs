@@ -175,16 +175,80 @@ pub fn immersion(z: f64) -> f64 {
     (0.5 + z / IMMERSION_BAND_M).clamp(0.0, 1.0)
 }
 
-/// A battery whose terminal voltage sags with the current the thrusters draw.
+/// A battery whose terminal voltage sags with the current the thrusters draw and, given a
+/// capacity, falls as the charge is used.
+///
+/// The open-circuit voltage is linear in the state of charge: from `open_circuit_voltage`
+/// as the run starts down to `empty_voltage` once `capacity_ah` has been drawn, and flat
+/// there after (the pack's own cut-off is the autopilot's business). A lithium pack's real
+/// curve is flatter in the middle and steeper at both ends; the straight line keeps the sag
+/// easy to predict, and is exact at both ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Battery {
+    /// Open-circuit voltage at the start of the run (V).
     pub open_circuit_voltage: f64,
     pub internal_resistance: f64,
     pub min_voltage: f64,
+    /// Charge the pack can give from the start of the run to empty (Ah); `None`: it never
+    /// runs down.
+    pub capacity_ah: Option<f64>,
+    /// Open-circuit voltage when empty (V).
+    pub empty_voltage: f64,
 }
 
 impl Battery {
-    pub fn terminal_voltage(&self, current: f64) -> f64 {
-        (self.open_circuit_voltage - self.internal_resistance * current).max(self.min_voltage)
+    /// The state of charge after `used_ah` drawn (1 at the start, 0 empty), if the pack has a
+    /// capacity.
+    pub fn state_of_charge(&self, used_ah: f64) -> Option<f64> {
+        self.capacity_ah
+            .map(|c| (1.0 - used_ah / c).clamp(0.0, 1.0))
+    }
+
+    /// Open-circuit voltage after `used_ah` drawn.
+    pub fn open_circuit_voltage_after(&self, used_ah: f64) -> f64 {
+        match self.state_of_charge(used_ah) {
+            None => self.open_circuit_voltage,
+            Some(soc) => {
+                self.empty_voltage + soc * (self.open_circuit_voltage - self.empty_voltage)
+            }
+        }
+    }
+
+    /// Terminal voltage under `current` (A) after `used_ah` drawn.
+    pub fn terminal_voltage(&self, used_ah: f64, current: f64) -> f64 {
+        (self.open_circuit_voltage_after(used_ah) - self.internal_resistance * current)
+            .max(self.min_voltage)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_open_circuit_voltage_falls_linearly_to_empty_and_stays() {
+        let b = Battery {
+            open_circuit_voltage: 16.0,
+            internal_resistance: 0.1,
+            min_voltage: 11.0,
+            capacity_ah: Some(10.0),
+            empty_voltage: 12.0,
+        };
+        assert_eq!(b.open_circuit_voltage_after(0.0), 16.0);
+        assert_eq!(b.open_circuit_voltage_after(5.0), 14.0);
+        assert_eq!(b.open_circuit_voltage_after(10.0), 12.0);
+        assert_eq!(b.open_circuit_voltage_after(50.0), 12.0);
+        assert_eq!(b.terminal_voltage(5.0, 10.0), 13.0);
+        assert_eq!(
+            b.terminal_voltage(10.0, 30.0),
+            11.0,
+            "floored at min_voltage"
+        );
+        let forever = Battery {
+            capacity_ah: None,
+            ..b
+        };
+        assert_eq!(forever.open_circuit_voltage_after(1e6), 16.0);
+        assert_eq!(forever.state_of_charge(1.0), None);
     }
 }

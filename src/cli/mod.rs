@@ -78,6 +78,26 @@ fn load_placed(
     Ok(vehicle)
 }
 
+/// The `--fault` flags as a timeline for this vehicle, or the first bad flag's error.
+/// `refuse` says why a fault cannot act in this command (a sensor fault without sensors).
+fn fault_plan(
+    texts: &[String],
+    vehicle: &crate::Vehicle,
+    seed: u64,
+    refuse: impl Fn(&crate::faults::Fault) -> Option<&'static str>,
+) -> Result<crate::faults::FaultPlan, CliError> {
+    let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    let mut faults = Vec::with_capacity(texts.len());
+    for text in texts {
+        let fault = crate::faults::parse_fault(text, &names).map_err(CliError::Usage)?;
+        if let Some(why) = refuse(&fault) {
+            return Err(CliError::Usage(format!("--fault {text}: {why}")));
+        }
+        faults.push(fault);
+    }
+    Ok(crate::faults::FaultPlan::new(faults).with_seed(seed))
+}
+
 /// `SPEED,DIR_DEG`: m/s (zero or more) and the compass direction the water flows toward.
 fn parse_current(text: &str) -> Result<nalgebra::Vector3<f64>, String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();

@@ -86,6 +86,13 @@ pub struct RunArgs {
     /// channel, ground-station view) to this telemetry log (.tlog, as pymavlink reads it).
     #[arg(long, value_name = "FILE")]
     pub tlog: Option<PathBuf>,
+    /// A fault on the timeline, in seconds of simulated time (no TO: to the end). TARGET is an
+    /// actuator's name (fail, efficiency=F, stuck, reversed, offset=X), `gps` (loss,
+    /// jump=METRES, noise=METRES), `compass` (bias=DEG), `baro` (drift=PA_PER_S, freeze),
+    /// `imu` (bias=M_S2, bias_x/_y/_z=M_S2), `rangefinder` (off) — sensors on the MAVLink
+    /// link only — or `link` (drop=FRACTION, latency=SECONDS). Repeat for several.
+    #[arg(long, value_name = "TARGET:KIND[=VALUE]@FROM[:TO]")]
+    pub fault: Vec<String>,
 }
 
 /// What every link's loop reports to: the status line and the truth log.
@@ -146,6 +153,14 @@ impl RunOutputs {
         })
     }
 
+    /// One line per fault on the timeline, after the link has said where it listens (scripts
+    /// read the address from the first line).
+    pub fn announce_faults(&mut self, sim: &Simulation) {
+        for f in sim.faults().faults() {
+            self.status.event(&format!("fault planned: {f}"));
+        }
+    }
+
     /// Whatever the simulation does: the ground stations' view, on the wall clock (it
     /// returns at once when nothing is due). Links call it from their loops, waiting or not.
     pub fn tick(&mut self, sim: &Simulation) {
@@ -161,6 +176,7 @@ impl RunOutputs {
     /// After the simulation advanced: a log row if one is due, a flush every second.
     pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
         self.tick(sim);
+        self.status.fault_events(sim);
         if let Some((w, path)) = self.log.as_mut() {
             let io = |source| CliError::Io {
                 path: path.clone(),
@@ -206,7 +222,16 @@ pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliErr
         args.start.as_deref(),
         args.current.as_deref(),
     )?;
-    let sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
+    let mavlink = args.link.starts_with("mavlink:");
+    let plan = super::fault_plan(&args.fault, &vehicle, args.seed, |f| {
+        (f.is_sensor() && !mavlink).then_some(
+            "sensor faults act on the MAVLink HIL link's sensors (--link mavlink:…); over the \
+             JSON link ArduPilot makes its own GPS, compass and barometer from the pose (its \
+             SIM_ parameters fault those)",
+        )
+    })?;
+    let mut sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
+    sim.set_faults(plan);
     let outputs = RunOutputs::new(args, &sim)?;
     Ok((sim, outputs))
 }
@@ -270,6 +295,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             c.describe()
         ));
     }
+    out.announce_faults(&sim);
     let started = Instant::now();
     let mut reported_errors = 0;
     let mut peer = None;
@@ -321,12 +347,17 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         }
         let stats = &server.link.stats;
         let counters = format!(
-            "frames {} dup {} miss {}{}{}",
+            "frames {} dup {} miss {}{}{}{}",
             stats.frames,
             stats.duplicates,
             stats.missed,
             if stats.malformed > 0 {
                 format!(" bad {}", stats.malformed)
+            } else {
+                String::new()
+            },
+            if stats.dropped > 0 {
+                format!(" dropped {}", stats.dropped)
             } else {
                 String::new()
             },

@@ -65,6 +65,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 None => ", lockstep once the autopilot asks".to_string(),
             }
         ));
+        out.announce_faults(&sim);
         let mut reported = 0;
         let mut peer_state = format!("waiting on {local}");
         let started = Instant::now();
@@ -126,12 +127,17 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     started.elapsed().as_secs_f64()
                 );
                 let counters = format!(
-                    "sensor {} act {} timeouts {}{}",
+                    "sensor {} act {} timeouts {}{}{}",
                     st.sensor_messages,
                     st.actuator_messages + st.servo_messages,
                     st.lockstep_timeouts,
                     if st.malformed > 0 {
                         format!(" bad {}", st.malformed)
+                    } else {
+                        String::new()
+                    },
+                    if st.sensor_sets_dropped > 0 {
+                        format!(" dropped {}", st.sensor_sets_dropped)
                     } else {
                         String::new()
                     }

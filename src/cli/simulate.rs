@@ -45,6 +45,11 @@ pub struct SimulateArgs {
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// An actuator fault on the timeline, in seconds of simulated time (no TO: to the end):
+    /// NAME:fail, NAME:efficiency=F, NAME:stuck, NAME:reversed, NAME:offset=X. Repeat for
+    /// several. (Sensor and link faults need a link: `run`.)
+    #[arg(long, value_name = "NAME:KIND[=VALUE]@FROM[:TO]")]
+    pub fault: Vec<String>,
 }
 
 /// One `--set`: an actuator's command over a time window.
@@ -172,12 +177,22 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         wrench[4] = m[1];
         wrench[5] = m[2];
     }
+    let plan = super::fault_plan(&args.fault, &vehicle, 1, |f| {
+        if f.is_sensor() {
+            Some("`simulate` has no sensors: sensor faults act on the MAVLink HIL link (`run --link mavlink:…`)")
+        } else if f.is_link() {
+            Some("`simulate` has no link: link faults act on `run`")
+        } else {
+            None
+        }
+    })?;
     let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
     let n_act = names.len();
 
     let dt_us = (args.dt * 1e6).round() as u64;
     let mut sim = Simulation::new(vehicle, dt_us);
     sim.external_wrench = wrench;
+    sim.set_faults(plan);
     let end_us = (args.duration * 1e6).round() as u64;
     let every_steps = ((args.every * 1e6 / dt_us as f64).round() as u64).max(1);
 
@@ -273,6 +288,22 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             sim.steps as f64 / elapsed.max(1e-9),
             sim.time_us as f64 * 1e-6 / elapsed.max(1e-9)
         );
+        for f in sim.faults().faults() {
+            println!("fault        {f}");
+        }
+        if let (Some(b), Some(soc)) = (
+            sim.vehicle.battery,
+            sim.vehicle
+                .battery
+                .and_then(|b| b.state_of_charge(sim.charge_used_ah)),
+        ) {
+            println!(
+                "battery      {:.3} Ah drawn, {:.1} % left, open-circuit {:.2} V",
+                sim.charge_used_ah,
+                soc * 100.0,
+                b.open_circuit_voltage_after(sim.charge_used_ah)
+            );
+        }
         let st = sim.input_stats;
         if st.commands_clamped + st.commands_not_finite > 0 {
             println!(

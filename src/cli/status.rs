@@ -13,6 +13,8 @@ pub struct StatusLine {
     last_sim_us: u64,
     last_frames: u64,
     pub link_state: String,
+    /// Fault events already told: (the plan's session, how many of its events).
+    faults_told: (u64, usize),
 }
 
 impl StatusLine {
@@ -30,7 +32,31 @@ impl StatusLine {
             last_sim_us: 0,
             last_frames: 0,
             link_state: String::new(),
+            faults_told: (0, 0),
         }
+    }
+
+    /// An event line for each fault that started or ended since the last call.
+    pub fn fault_events(&mut self, sim: &Simulation) {
+        let plan = sim.faults();
+        if plan.session() != self.faults_told.0 {
+            // The vehicle was reset: its timeline starts over.
+            self.faults_told = (plan.session(), 0);
+        }
+        let events = plan.events();
+        if events.len() <= self.faults_told.1 {
+            return;
+        }
+        for e in &events[self.faults_told.1..] {
+            let fault = &plan.faults()[e.fault];
+            self.event(&format!(
+                "t {:.3} s: fault {}: {}",
+                e.time_us as f64 * 1e-6,
+                if e.started { "starts" } else { "ends" },
+                fault.label()
+            ));
+        }
+        self.faults_told.1 = events.len();
     }
 
     /// A one-off event ("connected from …"), on its own line.
@@ -65,8 +91,14 @@ impl StatusLine {
         let k = &sim.state.body;
         let e = k.euler();
         let heading = e.yaw.to_degrees().rem_euclid(360.0);
+        let faults: Vec<String> = sim.faults().active().map(|f| f.label()).collect();
+        let faults = if faults.is_empty() {
+            String::new()
+        } else {
+            format!("  faults: {}", faults.join(", "))
+        };
         let line = format!(
-            "t {:>9.3} s  RTF {:>5.2}×  {:>5.0} Hz  {}  N {:.2} E {:.2} m  depth {:.2} m  hdg {:>5.1}°  {}",
+            "t {:>9.3} s  RTF {:>5.2}×  {:>5.0} Hz  {}  N {:.2} E {:.2} m  depth {:.2} m  hdg {:>5.1}°  {}{faults}",
             sim.time_us as f64 * 1e-6,
             rtf,
             rate,

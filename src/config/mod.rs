@@ -34,6 +34,14 @@ pub enum ConfigError {
         key: String,
         reason: String,
     },
+    /// A value that is wrong at a known line (a scenario file's `[[fault]]`).
+    #[error("{path}:{line}: {key}: {reason}")]
+    At {
+        path: PathBuf,
+        line: usize,
+        key: String,
+        reason: String,
+    },
     /// A data table (CSV) with a bad row.
     #[error("{path}:{line}: {reason}")]
     Table {

@@ -746,6 +746,12 @@ pub struct BatterySection {
     /// Lowest voltage the table thrusters see (V).
     #[serde(default)]
     pub min_voltage_v: f64,
+    /// Charge the pack gives from the start of the run to empty (Ah). Without it the
+    /// open-circuit voltage never falls.
+    pub capacity_ah: Option<f64>,
+    /// Open-circuit voltage of the empty pack (V; default `min_voltage_v`): the voltage falls
+    /// linearly with the charge drawn from `voltage_v` to this.
+    pub empty_voltage_v: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

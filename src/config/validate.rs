@@ -82,6 +82,50 @@ impl Checker<'_> {
     }
 }
 
+fn build_battery(c: &Checker, b: &BatterySection) -> Result<Battery, ConfigError> {
+    let open_circuit_voltage = c.positive("battery.voltage_v", b.voltage_v)?;
+    let min_voltage = c.non_negative("battery.min_voltage_v", b.min_voltage_v)?;
+    let capacity_ah = b
+        .capacity_ah
+        .map(|x| c.positive("battery.capacity_ah", x))
+        .transpose()?;
+    let empty_voltage = match (capacity_ah, b.empty_voltage_v) {
+        (None, Some(_)) => {
+            return Err(c.invalid(
+                "battery.empty_voltage_v",
+                "means nothing without battery.capacity_ah (the charge that takes the pack there)",
+            ))
+        }
+        (None, None) => open_circuit_voltage,
+        (Some(_), given) => {
+            let (key, v) = match given {
+                Some(v) => ("battery.empty_voltage_v", v),
+                None => (
+                    "battery.empty_voltage_v (default: min_voltage_v)",
+                    min_voltage,
+                ),
+            };
+            if !(v.is_finite() && v > 0.0 && v < open_circuit_voltage) {
+                return Err(c.invalid(
+                    key,
+                    format!(
+                        "the empty pack's open-circuit voltage must be positive and below voltage_v ({open_circuit_voltage} V), got {v}"
+                    ),
+                ));
+            }
+            v
+        }
+    };
+    Ok(Battery {
+        open_circuit_voltage,
+        internal_resistance: c
+            .non_negative("battery.internal_resistance_ohm", b.internal_resistance_ohm)?,
+        min_voltage,
+        capacity_ah,
+        empty_voltage,
+    })
+}
+
 /// True if a symmetric matrix is positive definite (Cholesky succeeds).
 fn positive_definite<const N: usize>(m: &nalgebra::SMatrix<f64, N, N>) -> bool
 where
@@ -172,12 +216,7 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
 
     let battery = match &file.battery {
         None => None,
-        Some(b) => Some(Battery {
-            open_circuit_voltage: c.positive("battery.voltage_v", b.voltage_v)?,
-            internal_resistance: c
-                .non_negative("battery.internal_resistance_ohm", b.internal_resistance_ohm)?,
-            min_voltage: c.non_negative("battery.min_voltage_v", b.min_voltage_v)?,
-        }),
+        Some(b) => Some(build_battery(&c, b)?),
     };
     let fixed_voltage = file
         .actuators

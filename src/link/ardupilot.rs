@@ -4,9 +4,15 @@
 //! parses; we answer every packet, once, to its sender. Lockstep is by `frame_count`: equal =
 //! duplicate (same reply again, no step), lower = ArduPilot restarted (reset the vehicle), a
 //! gap = missed frames (stepped and counted). The physics advances 1/frame_rate per frame.
+//!
+//! Link faults of the simulation's timeline act on the replies: `link:drop` withholds one
+//! (ArduPilot resends the frame after about 1.1 s and is answered as any duplicate),
+//! `link:latency` makes it describe the vehicle as it was that long ago, under the current
+//! timestamp (see [`LinkImpairment`] for why nothing is held back in lockstep).
 
 use super::channels::{apply_pwm, PwmMapKind, PwmRangeCheck};
 use super::ranging::downward_range;
+use crate::faults::LinkImpairment;
 use crate::sim::{Kinematics, Simulation};
 use std::fmt::Write as _;
 use std::io;
@@ -159,6 +165,8 @@ pub struct LinkStats {
     pub missed: u64,
     pub restarts: u64,
     pub malformed: u64,
+    /// Replies withheld by a `link:drop` fault.
+    pub dropped: u64,
     pub last_error: Option<String>,
     pub peer: Option<SocketAddr>,
     pub frame_rate: u16,
@@ -180,6 +188,7 @@ pub struct ArduPilotLink {
     /// Something the user should hear about once (a servo range that disagrees with the
     /// map), taken by the caller.
     pub notice: Option<String>,
+    impairment: LinkImpairment,
 }
 
 impl Default for ArduPilotLink {
@@ -200,6 +209,7 @@ impl ArduPilotLink {
             stats: LinkStats::default(),
             range_check: PwmRangeCheck::default(),
             notice: None,
+            impairment: LinkImpairment::default(),
         }
     }
 
@@ -209,14 +219,15 @@ impl ArduPilotLink {
         self.rate = rate;
     }
 
-    /// Handles one datagram from `from`; returns the reply to send to it, if any. A malformed
-    /// packet is counted and dropped; the simulation is untouched.
+    /// Handles one datagram from `from`: `None` for a malformed packet (counted and dropped;
+    /// the simulation is untouched), else what the packet was and the reply to send to it —
+    /// `None` when a `link:drop` fault withholds it (the frame was handled all the same).
     pub fn handle(
         &mut self,
         datagram: &[u8],
         from: SocketAddr,
         sim: &mut Simulation,
-    ) -> Option<(&str, FrameKind)> {
+    ) -> Option<(Option<&str>, FrameKind)> {
         let packet = match parse_servo_packet(datagram) {
             Ok(p) => p,
             Err(e) => {
@@ -239,7 +250,7 @@ impl ArduPilotLink {
         match kind {
             FrameKind::Duplicate => {
                 self.stats.duplicates += 1;
-                return Some((&self.reply, kind));
+                return Some((self.reply_unless_dropped(sim), kind));
             }
             FrameKind::Restart => {
                 self.stats.restarts += 1;
@@ -270,10 +281,19 @@ impl ArduPilotLink {
         if target > sim.time_us {
             sim.advance(target - sim.time_us);
         }
-        let k = sim.kinematics();
+        let k = self.impairment.delayed(sim.kinematics(), sim.faults());
         let range = downward_range(&k, sim.vehicle.floor_z(), self.max_range_m);
         format_state(&mut self.reply, &k, range);
-        Some((&self.reply, kind))
+        Some((self.reply_unless_dropped(sim), kind))
+    }
+
+    fn reply_unless_dropped(&mut self, sim: &Simulation) -> Option<&str> {
+        if self.impairment.drop_now(sim.faults()) {
+            self.stats.dropped += 1;
+            None
+        } else {
+            Some(&self.reply)
+        }
     }
 
     fn frame_time_us(&self, count: u32) -> u64 {
@@ -335,10 +355,12 @@ impl ArduPilotServer {
         let datagram = &self.buf[..len];
         match self.link.handle(datagram, from, sim) {
             Some((reply, kind)) => {
-                match self.socket.send_to(reply.as_bytes(), from) {
-                    Ok(_) => {}
-                    Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => {}
-                    Err(e) => return Err(e),
+                if let Some(reply) = reply {
+                    match self.socket.send_to(reply.as_bytes(), from) {
+                        Ok(_) => {}
+                        Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => {}
+                        Err(e) => return Err(e),
+                    }
                 }
                 Ok(Some(kind))
             }

@@ -7,11 +7,15 @@
 //! (the truth at 50 Hz, or the DVL's reports when the vehicle file has `[sensors.dvl]`),
 //! DISTANCE_SENSOR, SCALED_PRESSURE2 and a HEARTBEAT. In: HIL_ACTUATOR_CONTROLS,
 //! SERVO_OUTPUT_RAW, SET_MESSAGE_INTERVAL (answered with COMMAND_ACK), HEARTBEAT.
+//!
+//! Sensor faults (`gps:loss`, `compass:bias`, … see [`crate::faults`]) and link faults
+//! (`link:drop`, `link:latency`) of the simulation's timeline act here, at each step's time.
 
 use super::channels::{apply_pwm, PwmMapKind};
 use super::mavlink_codec::{MavDecoder, MavEncoder};
 use super::ranging::downward_range;
 use crate::config::schema::VehicleKind;
+use crate::faults::LinkImpairment;
 use crate::sensors::{DvlPing, DvlReport, Every, SensorSuite};
 use crate::sim::{Kinematics, Simulation};
 use mavlink::dialects::ardupilotmega::*;
@@ -35,6 +39,8 @@ pub struct HilStats {
     pub messages_in: u64,
     pub malformed: u64,
     pub lockstep_timeouts: u64,
+    /// Sensor sets (one step's messages) lost to a `link:drop` fault.
+    pub sensor_sets_dropped: u64,
     pub last_error: Option<String>,
     pub peer_system: Option<u32>,
 }
@@ -68,6 +74,8 @@ pub struct HilSession {
     /// A copy of the bytes sent and received, for a telemetry log (`--tlog`); `None`
     /// unless asked for, so that nothing is copied otherwise.
     pub tap: Option<Tap>,
+    /// Link faults: drop draws and the history latency reads from.
+    impairment: LinkImpairment,
 }
 
 /// The bytes a session sent and received since its owner last took them.
@@ -110,6 +118,7 @@ impl HilSession {
             got_actuators: false,
             stats: HilStats::default(),
             tap: None,
+            impairment: LinkImpairment::default(),
         }
     }
 
@@ -233,10 +242,18 @@ impl HilSession {
 
     /// Encodes everything due at the simulation's current time: always a HIL_SENSOR, and
     /// whichever other streams are due. The returned bytes stay valid until the next call.
+    ///
+    /// Under the simulation's faults: the sensor faults in force shape the readings, a
+    /// latency makes them of the vehicle as it was that long ago (the time stamps stay now:
+    /// see [`LinkImpairment`]), and a drop loses this step's messages (replies to commands
+    /// queued since the last call are still sent).
     pub fn emit(&mut self, sim: &Simulation) -> &[u8] {
-        let k = sim.kinematics();
+        let plan = sim.faults();
+        let k = self.impairment.delayed(sim.kinematics(), plan);
         let t = sim.time_us;
         let dt = SENSOR_STEP_US as f64 * 1e-6;
+        self.sensors.faults = plan.sensors();
+        let replies_end = self.out.len();
 
         let imu = self.sensors.imu(&k, dt);
         let mut fields = FIELDS_ACCEL | FIELDS_GYRO;
@@ -291,7 +308,8 @@ impl HilSession {
             self.encoder.encode(&msg, &mut self.out);
         }
         if self.distance.due(t) {
-            let range = downward_range(&k, sim.vehicle.floor_z(), 50.0);
+            let range = downward_range(&k, sim.vehicle.floor_z(), 50.0)
+                .filter(|_| !self.sensors.faults.rangefinder_off);
             let msg = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
                 time_boot_ms: (t / 1000) as u32,
                 min_distance: 20,
@@ -327,6 +345,10 @@ impl HilSession {
                 mavlink_version: 3,
             });
             self.encoder.encode(&msg, &mut self.out);
+        }
+        if self.impairment.drop_now(plan) {
+            self.out.truncate(replies_end);
+            self.stats.sensor_sets_dropped += 1;
         }
         &self.out
     }

@@ -73,7 +73,10 @@ pub async fn serve(
             // PX4's clock starts at the first HIL_SENSOR's time: never at 0.
             sim.advance(SENSOR_STEP_US - sim.time_us);
         }
-        let sent = transport.send(session.emit(sim)).await?;
+        let bytes = session.emit(sim);
+        // A step whose messages a `link:drop` fault lost sends nothing (not an empty
+        // datagram); PX4 then waits its own timeout, and the lockstep below its bounded one.
+        let sent = bytes.is_empty() || transport.send(bytes).await?;
         session.sent();
         if !sent && !transport.has_peer() {
             observe(&LinkEvent::Disconnected, sim, session);

@@ -49,6 +49,30 @@ pub struct GpsFix {
     pub satellites: u8,
 }
 
+/// What is wrong with the sensors now: the sensor faults of a timeline (`crate::faults`) at
+/// one instant, as plain numbers. The default is nothing wrong. The link sets it before it
+/// samples; the sensors apply it where each reading is made.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorFaults {
+    /// No fix at all, as under water.
+    pub gps_loss: bool,
+    /// A constant error added to the GPS position (NED, m).
+    pub gps_offset_ned: Vector3<f64>,
+    /// White noise added to the GPS position, per axis (m, 1σ).
+    pub gps_noise_m: f64,
+    /// Heading bias of the compass (rad, clockwise seen from above): the Earth's field is
+    /// turned about the vertical so that a heading computed from it reads this much more.
+    pub compass_bias_rad: f64,
+    /// Added to the barometer's pressure (Pa): a drift ramped since its start.
+    pub baro_offset_pa: f64,
+    /// The barometer repeats its last reading.
+    pub baro_frozen: bool,
+    /// Added to the accelerometer (m/s², body axes).
+    pub accel_bias: Vector3<f64>,
+    /// The downward rangefinder reports nothing (out of range).
+    pub rangefinder_off: bool,
+}
+
 /// The sensors of one vehicle.
 pub struct SensorSuite {
     config: SensorsSection,
@@ -66,6 +90,13 @@ pub struct SensorSuite {
     /// The file's DVL and acoustic positioning, if it has them.
     pub dvl: Option<Dvl>,
     pub acoustic: Option<AcousticPositioning>,
+    /// The faults in force now; none unless a link sets them.
+    pub faults: SensorFaults,
+    /// Noise of the faults themselves (`gps:noise`): its own seeded stream, drawn even with
+    /// `--no-noise`, since a fault asked for is not the sensors' own noise.
+    fault_noise: Noise,
+    /// The barometer's last reading, which a frozen barometer repeats.
+    last_baro: Option<BaroSample>,
 }
 
 /// White noise on top of the GPS's wandering error (m, 1σ): a receiver's fix-to-fix jitter.
@@ -89,7 +120,14 @@ impl SensorSuite {
             .acoustic
             .as_ref()
             .map(|a| AcousticPositioning::new(a, noise.fork(0xAC0)));
+        let fault_noise = match noise.fork(0xFA17) {
+            n if n.is_none() => Noise::seeded(0xFA17),
+            n => n,
+        };
         Self {
+            faults: SensorFaults::default(),
+            fault_noise,
+            last_baro: None,
             dvl,
             acoustic,
             baro_noise_pa: config.barometer.noise_for(kind),
@@ -123,6 +161,7 @@ impl SensorSuite {
         self.gyro_bias += self.noise.vector(c.gyro_bias_random_walk * dt.sqrt());
         ImuSample {
             accel: k.specific_force_body
+                + self.faults.accel_bias
                 + self.accel_bias
                 + self.noise.vector(c.accel_noise_density * rate.sqrt()),
             gyro: k.rates_body
@@ -132,19 +171,32 @@ impl SensorSuite {
     }
 
     /// Earth's field in body axes (gauss), from the World Magnetic Model at the vehicle's
-    /// position, plus white noise.
+    /// position, plus white noise. A compass bias turns the field about the vertical by
+    /// minus the bias: the field's horizontal part then points that much further
+    /// anticlockwise, so the heading measured against it reads the bias more.
     pub fn magnetometer(&mut self, k: &Kinematics) -> Vector3<f64> {
         let geo = self.frame.ned_to_geo(&k.position_ned);
-        let ned = self.magnetic.field_ned_gauss(&k.position_ned, &geo);
+        let mut ned = self.magnetic.field_ned_gauss(&k.position_ned, &geo);
+        if self.faults.compass_bias_rad != 0.0 {
+            ned = nalgebra::Rotation3::from_axis_angle(
+                &Vector3::z_axis(),
+                -self.faults.compass_bias_rad,
+            ) * ned;
+        }
         k.attitude.inverse() * ned + self.noise.vector(self.config.magnetometer.noise_gauss)
     }
 
-    /// Absolute pressure at the body origin, with noise.
+    /// Absolute pressure at the body origin, with noise (and a fault's drift); a frozen
+    /// barometer repeats its last reading.
     pub fn barometer(&mut self, k: &Kinematics) -> BaroSample {
+        if let (true, Some(last)) = (self.faults.baro_frozen, self.last_baro) {
+            return last;
+        }
         let env = &self.environment;
         let z = k.position_ned.z;
-        let pressure = env.pressure_at(z) + self.noise.scalar(self.baro_noise_pa);
-        BaroSample {
+        let pressure =
+            env.pressure_at(z) + self.noise.scalar(self.baro_noise_pa) + self.faults.baro_offset_pa;
+        let sample = BaroSample {
             pressure_pa: pressure,
             temperature_c: if z >= 0.0 {
                 env.water_temperature_c
@@ -152,10 +204,13 @@ impl SensorSuite {
                 env.air_temperature_c
             },
             pressure_altitude_m: pressure_altitude(pressure),
-        }
+        };
+        self.last_baro = Some(sample);
+        sample
     }
 
-    /// A GPS fix, or `None` while the antenna is under water (no signal there).
+    /// A GPS fix, or `None` while the antenna is under water (no signal there) or the GPS is
+    /// lost (a fault).
     ///
     /// A receiver's position error is not white: multipath, the atmosphere and the
     /// satellites' geometry make metres that wander over a minute. It is modelled as a
@@ -167,7 +222,7 @@ impl SensorSuite {
     pub fn gps(&mut self, k: &Kinematics) -> Option<GpsFix> {
         let g = &self.config.gps;
         let antenna = k.position_ned + k.attitude * Vector3::from(g.antenna_m);
-        if antenna.z > 0.0 {
+        if antenna.z > 0.0 || self.faults.gps_loss {
             return None;
         }
         let (h, v, vel, tau) = (
@@ -188,7 +243,11 @@ impl SensorSuite {
             self.gps_error[i] = a * self.gps_error[i] + fresh * self.noise.scalar(sigma[i]);
         }
         self.gps_error_time_us = Some(k.time_us);
-        let noisy = antenna + self.gps_error + self.noise.vector(GPS_JITTER_M.min(h));
+        let mut noisy = antenna + self.gps_error + self.noise.vector(GPS_JITTER_M.min(h));
+        if self.faults.gps_noise_m > 0.0 {
+            noisy += self.fault_noise.vector(self.faults.gps_noise_m);
+        }
+        noisy += self.faults.gps_offset_ned;
         Some(GpsFix {
             position: self.frame.ned_to_geo(&noisy),
             velocity_ned: k.velocity_ned + self.noise.vector(vel),

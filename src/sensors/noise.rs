@@ -34,6 +34,11 @@ impl Noise {
         }
     }
 
+    /// True for the stream that never draws (`--no-noise`).
+    pub fn is_none(&self) -> bool {
+        self.rng.is_none()
+    }
+
     pub fn scalar(&mut self, sigma: f64) -> f64 {
         match &mut self.rng {
             Some(rng) if sigma > 0.0 => {
