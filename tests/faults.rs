@@ -758,3 +758,94 @@ fn run_tells_when_each_fault_starts_and_ends() {
     assert!(has("t 0.500 s: fault starts: motor1 fail"), "{text:?}");
     assert!(has("t 1.000 s: fault ends: motor1 fail"), "{text:?}");
 }
+
+#[test]
+fn hil_lockstep_goes_on_through_dropped_sensor_sets() {
+    use marine_sitl::link::hil_runner::{serve, ClockOptions};
+    use marine_sitl::link::transport::{LinkSpec, Transport};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{mpsc, Arc};
+    use std::time::{Duration, Instant};
+
+    let mut sim = Simulation::new(load("asv_twin.toml"), 1000);
+    sim.set_faults(plan(&sim, &["link:drop=0.5@0"]));
+    let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
+    let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let (tx, rx) = mpsc::channel();
+    let runner = std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let spec = LinkSpec::UdpIn("127.0.0.1:0".into());
+            let mut transport = Transport::open(&spec).await.unwrap();
+            tx.send(transport.local_addr().unwrap()).unwrap();
+            let clock = ClockOptions {
+                speedup: None,
+                lockstep_timeout: Duration::from_millis(5),
+            };
+            serve(
+                &mut transport,
+                &mut sim,
+                &mut session,
+                clock,
+                &flag,
+                |_, _, _| {},
+            )
+            .await
+            .unwrap();
+        });
+        (sim, session.stats)
+    });
+    let to = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+    // PX4's side: answer every HIL_SENSOR with lockstep actuator controls.
+    let px4 = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    px4.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let controls = |seq: u8| {
+        let msg = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+            flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+            ..Default::default()
+        });
+        let header = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: seq,
+        };
+        let mut bytes = Vec::new();
+        mavlink::write_versioned_msg(&mut bytes, MavlinkVersion::V2, header, &msg).unwrap();
+        bytes
+    };
+    px4.send_to(&controls(0), to).unwrap();
+    let started = Instant::now();
+    let mut buf = [0u8; 8192];
+    let mut seq = 1u8;
+    while started.elapsed() < Duration::from_millis(1500) {
+        let Ok((n, _)) = px4.recv_from(&mut buf) else {
+            continue;
+        };
+        let mut reader = mavlink::MavlinkReader::new(std::io::Cursor::new(buf[..n].to_vec()));
+        while let Ok((_, m)) = reader.read_any_message::<MavMessage>() {
+            if matches!(m, MavMessage::HIL_SENSOR(_)) {
+                px4.send_to(&controls(seq), to).unwrap();
+                seq = seq.wrapping_add(1);
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let (sim, stats) = runner.join().unwrap();
+    assert!(
+        stats.sensor_messages > 100,
+        "the simulation kept stepping: {stats:?}"
+    );
+    let fraction = stats.sensor_sets_dropped as f64 / stats.sensor_messages as f64;
+    assert!((0.3..0.7).contains(&fraction), "{fraction}: {stats:?}");
+    assert!(
+        stats.lockstep_timeouts >= stats.sensor_sets_dropped / 2,
+        "a dropped set is waited for, boundedly: {stats:?}"
+    );
+    assert!(sim.time_us >= 4000 * stats.sensor_messages);
+}

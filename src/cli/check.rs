@@ -237,6 +237,22 @@ fn marine_report(o: &mut String, v: &Vehicle, b: &MarineBody) {
             if a.pwm.reversed { " reversed" } else { "" }
         );
     }
+    if let Some(b) = &v.battery {
+        let _ = writeln!(
+            o,
+            "  battery {:.2} V open-circuit, {:.3} Ω, at least {:.2} V at the thrusters; {}",
+            b.open_circuit_voltage,
+            b.internal_resistance,
+            b.min_voltage,
+            match b.capacity_ah {
+                Some(c) => format!(
+                    "{c} Ah to empty, the open-circuit voltage falling linearly to {:.2} V",
+                    b.empty_voltage
+                ),
+                None => "no capacity: it never runs down".to_string(),
+            }
+        );
+    }
     let cols = allocation_matrix(&v.actuators);
     if !cols.is_empty() {
         let _ = writeln!(
