@@ -29,8 +29,6 @@ pub struct LinkImpairment {
     /// The vehicle at each reply, oldest first, as far back as the longest latency of the
     /// plan. It grows to that length once and then stays (no allocation per step after).
     history: VecDeque<Kinematics>,
-    /// Replies (JSON) or sensor sets (HIL) dropped so far.
-    pub dropped: u64,
 }
 
 impl LinkImpairment {
@@ -70,7 +68,7 @@ impl LinkImpairment {
     }
 
     /// Whether to drop this reply: a seeded draw against the plan's drop fraction now (no
-    /// draw at all while none is in force).
+    /// draw at all while none is in force). The link counts what it drops.
     pub fn drop_now(&mut self, plan: &FaultPlan) -> bool {
         let p = plan.link().drop_fraction;
         if p <= 0.0 {
@@ -79,11 +77,7 @@ impl LinkImpairment {
         let rng = self
             .rng
             .get_or_insert_with(|| Pcg64Mcg::seed_from_u64(plan.seed() ^ DROP_SALT));
-        let drop = rng.random::<f64>() < p;
-        if drop {
-            self.dropped += 1;
-        }
-        drop
+        rng.random::<f64>() < p
     }
 }
 
