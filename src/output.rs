@@ -1,8 +1,16 @@
-//! Trajectory CSV: `t,x,y,z,phi,theta,psi,u,v,w,p,q,r`, one column per actuator (its
-//! normalised command), then the environment at the vehicle: `zeta` (wave elevation at CO,
-//! m, up), `current_n,current_e` (the current, m/s, waves' orbital motion excluded),
-//! `wind_speed_rel,wind_angle_rel` (the relative wind: m/s, and deg from the bow, 90 = from
-//! port, Fossen's γ). Angles in rad, ψ unwrapped so a turning vehicle's heading is continuous.
+//! Trajectory CSV. The columns, in this order (new columns go at the end, so that readers by
+//! position keep working):
+//!
+//! 1. `t,x,y,z,phi,theta,psi,u,v,w,p,q,r`: time (s), NED position (m), Euler angles (rad, ψ
+//!    unwrapped so a turning vehicle's heading is continuous), body velocities and rates;
+//! 2. one column per actuator, named as in the vehicle file: its normalised command as
+//!    received (before any fault acts on it);
+//! 3. the environment at the vehicle: `zeta` (wave elevation at CO, m, up),
+//!    `current_n,current_e` (the current, m/s, the waves' orbital motion excluded),
+//!    `wind_speed_rel,wind_angle_rel` (the relative wind: m/s, and deg from the bow, 90 = from
+//!    port, Fossen's γ);
+//! 4. `faults`: the faults active at that time, `TARGET:KIND[=VALUE]` as `--fault` writes
+//!    them, `;`-separated, empty when none.
 
 use crate::math::unwrap_angle;
 use crate::sim::Simulation;
@@ -23,7 +31,7 @@ impl<W: Write> TrajectoryWriter<W> {
             out,
             ",zeta,current_n,current_e,wind_speed_rel,wind_angle_rel"
         )?;
-        writeln!(out)?;
+        writeln!(out, ",faults")?;
         Ok(Self {
             out,
             last_psi: None,
@@ -77,6 +85,11 @@ impl<W: Write> TrajectoryWriter<W> {
             wind_speed,
             wind_angle.to_degrees()
         )?;
+        write!(self.out, ",")?;
+        for (i, f) in sim.faults().active().enumerate() {
+            let sep = if i == 0 { "" } else { ";" };
+            write!(self.out, "{sep}{}:{}", f.target, f.kind_text())?;
+        }
         writeln!(self.out)
     }
 

@@ -22,6 +22,9 @@ pub struct ScenarioFile {
     pub waves: Option<WavesSection>,
     pub wind: Option<WindSection>,
     pub current: Option<CurrentSection>,
+    /// Faults on the timeline (`[[fault]]`: target, kind, value, from_s, to_s).
+    #[serde(default)]
+    pub fault: Vec<crate::faults::FaultTable>,
 }
 
 fn one() -> u64 {
@@ -140,11 +143,29 @@ fn d_exponent() -> f64 {
 }
 
 /// A scenario ready to run.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Scenario {
     pub description: String,
     pub start: Option<Start>,
     pub sea: SeaSpec,
+    /// The `[[fault]]` tables, turned into faults once the vehicle (its actuator names) is
+    /// known: [`Scenario::faults`].
+    fault_tables: Vec<crate::faults::FaultTable>,
+    source: String,
+    path: std::path::PathBuf,
+}
+
+impl Scenario {
+    /// The scenario's faults for a vehicle with these actuator names (errors: file, line, key).
+    pub fn faults(
+        &self,
+        actuators: &[&str],
+    ) -> Result<Vec<crate::faults::Fault>, crate::config::ConfigError> {
+        self.fault_tables
+            .iter()
+            .map(|t| t.to_fault(actuators, &self.source, &self.path))
+            .collect()
+    }
 }
 
 /// Why a scenario (or a sea flag) cannot be used.
@@ -288,6 +309,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             wind,
             seed: file.seed,
         },
+        fault_tables: file.fault,
+        source: text.to_string(),
+        path: path.to_path_buf(),
     })
 }
 

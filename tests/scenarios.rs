@@ -185,3 +185,66 @@ fn a_scenarios_start_and_sea_take_effect_and_the_csv_carries_the_environment() {
         t.at("x", 40.0)
     );
 }
+
+#[test]
+fn a_scenarios_faults_act_on_their_times_and_bad_ones_are_named() {
+    let dir = std::env::temp_dir().join(format!("marine-sitl-scenf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("out.csv");
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/bluerov2.toml",
+        "--scenario",
+        "scenarios/thruster_failure_rov.toml",
+        "--start",
+        "0,0,5",
+        "--duration",
+        "70",
+        "--every",
+        "0.5",
+        "--set",
+        "motor1=-0.3",
+        "--set",
+        "motor2=-0.3",
+        "--set",
+        "motor3=0.3",
+        "--set",
+        "motor4=0.3",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let faults_at = |t: &str| {
+        text.lines()
+            .find(|l| l.starts_with(&format!("{t},")))
+            .and_then(|l| l.rsplit_once(','))
+            .map(|(_, f)| f.to_string())
+            .unwrap()
+    };
+    assert_eq!(faults_at("19.500000"), "");
+    assert_eq!(faults_at("20.000000"), "motor3:fail");
+    assert_eq!(faults_at("65.000000"), "motor3:fail;motor1:efficiency=0.5");
+
+    // A fault naming an actuator the vehicle does not have: the file, its line, the key.
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "description = \"x\"\n\n[[fault]]\ntarget = \"motor9\"\nkind = \"fail\"\nfrom_s = 1.0\n",
+    )
+    .unwrap();
+    let o = marine_sitl(&[
+        "simulate",
+        "params/vehicles/bluerov2.toml",
+        "--scenario",
+        bad.to_str().unwrap(),
+        "--duration",
+        "1",
+    ]);
+    let _ = std::fs::remove_dir_all(&dir);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("bad.toml:4") && err.contains("motor9"),
+        "{err}"
+    );
+}

@@ -84,13 +84,13 @@ fn load_placed(
     start: Option<&str>,
     current: Option<&str>,
     sea_args: &SeaArgs,
-) -> Result<(crate::Vehicle, crate::sea::SeaSpec), CliError> {
+) -> Result<(crate::Vehicle, crate::sea::SeaSpec, ScenarioFaults), CliError> {
     let mut vehicle = crate::config::load_vehicle(path)?;
     let scenario = match &sea_args.scenario {
         Some(p) => crate::scenario::load(p)?,
         None => crate::scenario::Scenario::default(),
     };
-    let mut sea = scenario.sea;
+    let mut sea = scenario.sea.clone();
     let placed = match start {
         Some(text) => Some((
             text.parse::<crate::start::Start>()
@@ -134,7 +134,54 @@ fn load_placed(
             }
         }
     }
-    Ok((vehicle, sea))
+    let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    let faults = ScenarioFaults {
+        faults: scenario.faults(&names)?,
+        file: sea_args
+            .scenario
+            .as_ref()
+            .map_or(String::new(), |p| p.display().to_string()),
+    };
+    Ok((vehicle, sea, faults))
+}
+
+/// A scenario file's `[[fault]]` entries, and the file, for messages.
+#[derive(Debug, Default)]
+struct ScenarioFaults {
+    faults: Vec<crate::faults::Fault>,
+    file: String,
+}
+
+/// The `--fault` flags as a timeline for this vehicle, or the first bad flag's error.
+/// `refuse` says why a fault cannot act in this command (a sensor fault without sensors).
+fn fault_plan(
+    texts: &[String],
+    scenario: ScenarioFaults,
+    vehicle: &crate::Vehicle,
+    seed: u64,
+    refuse: impl Fn(&crate::faults::Fault) -> Option<&'static str>,
+) -> Result<crate::faults::FaultPlan, CliError> {
+    let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    let mut faults = Vec::with_capacity(texts.len() + scenario.faults.len());
+    for fault in scenario.faults {
+        if let Some(why) = refuse(&fault) {
+            return Err(CliError::Usage(format!(
+                "{}: [[fault]] {}:{}: {why}",
+                scenario.file,
+                fault.target,
+                fault.kind_text()
+            )));
+        }
+        faults.push(fault);
+    }
+    for text in texts {
+        let fault = crate::faults::parse_fault(text, &names).map_err(CliError::Usage)?;
+        if let Some(why) = refuse(&fault) {
+            return Err(CliError::Usage(format!("--fault {text}: {why}")));
+        }
+        faults.push(fault);
+    }
+    Ok(crate::faults::FaultPlan::new(faults).with_seed(seed))
 }
 
 /// `SPEED,DIR_DEG`: m/s (zero or more) and the compass direction the water flows toward.

@@ -109,9 +109,14 @@ impl RefTrajectory {
                 columns = line.split(',').map(|s| s.trim().to_string()).collect();
                 continue;
             }
+            // The trajectory CSV's last column, `faults`, is text: NaN here.
             rows.push(
                 line.split(',')
-                    .map(|s| s.trim().parse::<f64>().unwrap())
+                    .zip(&columns)
+                    .map(|(s, name)| match name.as_str() {
+                        "faults" => f64::NAN,
+                        _ => s.trim().parse::<f64>().unwrap(),
+                    })
                     .collect(),
             );
         }
