@@ -15,6 +15,7 @@ pub mod sensors;
 pub mod sim;
 pub mod start;
 pub mod vehicle;
+pub mod view;
 
 pub use sim::Simulation;
 pub use vehicle::Vehicle;

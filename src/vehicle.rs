@@ -168,6 +168,34 @@ impl Vehicle {
     /// lose their force as they leave the water ([`immersion`]); a surface craft's stay at
     /// their draft.
     pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, voltage: f64) -> Vector6<f64> {
+        let mut tau = Vector6::zeros();
+        self.each_actuator_wrench(body, s, voltage, |_, wrench| tau += wrench);
+        tau
+    }
+
+    /// Each actuator's generalised force at a state (at CO, body axes), one by one: the terms
+    /// [`Vehicle::actuator_wrench`] sums, for what draws them (its first three rows are the
+    /// actuator's force). Actuators past the vehicle's own are zero.
+    pub fn actuator_wrenches(
+        &self,
+        body: &MarineBody,
+        s: &SimState,
+        voltage: f64,
+    ) -> [Vector6<f64>; MAX_ACTUATORS] {
+        let mut out = [Vector6::zeros(); MAX_ACTUATORS];
+        self.each_actuator_wrench(body, s, voltage, |i, wrench| out[i] = wrench);
+        out
+    }
+
+    // One body of code for the sum the integrator uses and the terms a viewer draws, so the
+    // two cannot disagree.
+    fn each_actuator_wrench(
+        &self,
+        body: &MarineBody,
+        s: &SimState,
+        voltage: f64,
+        mut each: impl FnMut(usize, Vector6<f64>),
+    ) {
         let r = quat_to_matrix(&s.body.attitude);
         let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
         let ctx = FlowContext {
@@ -177,15 +205,16 @@ impl Vehicle {
             voltage,
         };
         let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
-        let mut tau = Vector6::zeros();
-        for (a, x) in self.actuators.iter().zip(s.actuators.iter()) {
+        for (i, (a, x)) in self.actuators.iter().zip(s.actuators.iter()).enumerate() {
             let wrench = a.wrench(*x, &ctx);
-            tau += match a.position() {
-                Some(p) if can_breach => wrench * immersion(s.body.position_ned.z + (r * p).z),
-                _ => wrench,
-            };
+            each(
+                i,
+                match a.position() {
+                    Some(p) if can_breach => wrench * immersion(s.body.position_ned.z + (r * p).z),
+                    _ => wrench,
+                },
+            );
         }
-        tau
     }
 
     /// Each actuator's target under the commands (see [`Actuator::target`]).

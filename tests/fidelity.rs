@@ -15,7 +15,7 @@ fn run(vehicle: Vehicle, duration_s: f64, commands: impl Fn(f64) -> Vec<f64>) ->
     let end = (duration_s * 1e6) as u64;
     while sim.time_us <= end {
         let t = sim.time_us as f64 * 1e-6;
-        if sim.time_us % 20_000 == 0 {
+        if sim.time_us.is_multiple_of(20_000) {
             let b = &sim.state.body;
             out.push([t, b.position_ned.x, b.position_ned.y, b.velocity_body.x]);
         }
@@ -180,7 +180,7 @@ fn run_remus(duration_s: f64, start_depth: f64, commands: impl Fn(f64) -> [f64; 
     let mut psi_unwrapped = 0.0;
     while sim.time_us <= end {
         let t = sim.time_us as f64 * 1e-6;
-        if sim.time_us % 100_000 == 0 {
+        if sim.time_us.is_multiple_of(100_000) {
             let b = &sim.state.body;
             let e = b.euler();
             psi_unwrapped += marine_sitl::math::unwrap_angle(psi_prev, e.yaw) - psi_prev;

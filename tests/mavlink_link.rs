@@ -607,7 +607,7 @@ fn a_script_drives_a_vehicle_with_servo_output_raw_over_udp() {
     while started.elapsed() < Duration::from_millis(300) {
         // Alternate MAVLink 1 and 2 frames: both are accepted.
         let mut frame = Vec::new();
-        let v = if seq % 2 == 0 {
+        let v = if seq.is_multiple_of(2) {
             MavlinkVersion::V1
         } else {
             MavlinkVersion::V2

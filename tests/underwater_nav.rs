@@ -692,7 +692,7 @@ fn the_side_channel_also_speaks_udp() {
     assert!(!before, "sent before hearing from ArduPilot");
     // Then 10 s, ArduPilot heartbeating once a second of its time.
     for _ in 0..4000 {
-        if frame % 400 == 0 {
+        if frame.is_multiple_of(400) {
             serial.send_to(&hb, side_addr).unwrap();
         }
         ap.exchange(400, frame, &[1500; 6]);

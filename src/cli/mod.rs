@@ -50,6 +50,8 @@ pub enum CliError {
     Config(#[from] crate::config::ConfigError),
     #[error("{0}")]
     Usage(String),
+    #[error(transparent)]
+    View(#[from] crate::view::ViewError),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -101,6 +103,23 @@ fn parse_current(text: &str) -> Result<nalgebra::Vector3<f64>, String> {
     Ok(crate::physics::Environment::current_toward(
         speed, direction,
     ))
+}
+
+/// `HOST:PORT` to listen on (`--foxglove`): an address or a name that resolves to one.
+fn parse_listen(text: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if text.ends_with(".toml") {
+        // `--foxglove` takes an optional value, so it swallows a vehicle file after it.
+        return Err(format!(
+            "`{text}` is a vehicle file, not HOST:PORT: put the vehicle before --foxglove, or write --foxglove=HOST:PORT"
+        ));
+    }
+    let mut addrs = text
+        .to_socket_addrs()
+        .map_err(|e| format!("`{text}` is not HOST:PORT ({e})"))?;
+    addrs
+        .next()
+        .ok_or_else(|| format!("`{text}` resolves to no address"))
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {

@@ -6,9 +6,11 @@ use super::CliError;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
+use crate::view::FoxgloveView;
 use clap::Args;
 use std::fs::File;
 use std::io::BufWriter;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -72,6 +74,14 @@ pub struct RunArgs {
     /// MAVLink and the side channel: exact sensor readings, no noise or bias.
     #[arg(long)]
     pub no_noise: bool,
+    /// Serve the run live to Foxglove (its WebSocket protocol) on HOST:PORT, by default
+    /// 127.0.0.1:8765: Foxglove → Open connection → Foxglove WebSocket.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = "127.0.0.1:8765", value_parser = super::parse_listen)]
+    pub foxglove: Option<SocketAddr>,
+    /// Record what Foxglove is shown to this MCAP file (created or overwritten).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// What every link's loop reports to: the status line and the truth log.
@@ -81,6 +91,8 @@ pub(super) struct RunOutputs {
     next_log_us: u64,
     last_flush: Instant,
     pub status: StatusLine,
+    /// `--foxglove` and `--record`: the run, live and recorded.
+    pub foxglove: Option<FoxgloveView>,
 }
 
 impl RunOutputs {
@@ -104,17 +116,31 @@ impl RunOutputs {
                 Some((w, path.clone()))
             }
         };
+        let foxglove = match (args.foxglove, &args.record) {
+            (None, None) => None,
+            (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
+        };
+        let mut status = StatusLine::new(args.quiet);
+        if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
+            status.event(&format!(
+                "Foxglove: ws://{addr} (Open connection → Foxglove WebSocket)"
+            ));
+        }
         Ok(Self {
             log,
             log_every_us: (args.log_every.max(1e-6) * 1e6).round() as u64,
             next_log_us: 0,
             last_flush: Instant::now(),
-            status: StatusLine::new(args.quiet),
+            status,
+            foxglove,
         })
     }
 
     /// After the simulation advanced: a log row if one is due, a flush every second.
     pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
+        if let Some(view) = self.foxglove.as_mut() {
+            view.publish(sim);
+        }
         if let Some((w, path)) = self.log.as_mut() {
             let io = |source| CliError::Io {
                 path: path.clone(),
@@ -142,6 +168,9 @@ impl RunOutputs {
                 path: path.clone(),
                 source,
             })?;
+        }
+        if let Some(view) = self.foxglove.take() {
+            view.finish()?;
         }
         self.status.event("");
         Ok(())

@@ -85,6 +85,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                         if let Err(e) = out.after_step(sim) {
                             error.get_or_insert(e);
                         }
+                        if let Some(view) = out.foxglove.as_mut() {
+                            view.publish_sensors(sim, session.readings());
+                        }
                     }
                 }
                 let st = &session.stats;

@@ -3,6 +3,7 @@
 use super::CliError;
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
+use crate::view::{FoxgloveView, ViewOptions};
 use clap::Args;
 use nalgebra::Vector6;
 use std::io::BufWriter;
@@ -45,6 +46,10 @@ pub struct SimulateArgs {
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Record the run for Foxglove to this MCAP file (created or overwritten): poses and
+    /// time series every --every, the scene every 0.2 s or --every if longer.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// One `--set`: an actuator's command over a time window.
@@ -203,6 +208,22 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         path: args.out.clone().unwrap_or_default(),
         source,
     };
+    let mut view = match &args.record {
+        None => None,
+        Some(path) => {
+            let every_us = every_steps * dt_us;
+            let options = ViewOptions {
+                pose_period_us: every_us,
+                scene_period_us: every_us.max(ViewOptions::default().scene_period_us),
+            };
+            Some(FoxgloveView::open_with(
+                None,
+                Some(path.as_path()),
+                &sim,
+                options,
+            )?)
+        }
+    };
 
     let mut cmds = [0.0; crate::actuators::MAX_ACTUATORS];
     let start = Instant::now();
@@ -215,10 +236,13 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         for (i, c) in cmds.iter().enumerate().take(n_act) {
             sim.set_command(i, *c);
         }
-        if step % every_steps == 0 {
+        if step.is_multiple_of(every_steps) {
             if let Some(w) = writer.as_mut() {
                 w.write_row(&sim).map_err(io_err)?;
             }
+        }
+        if let Some(v) = view.as_mut() {
+            v.publish(&sim);
         }
         if sim.time_us >= end_us {
             break;
@@ -232,6 +256,9 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let elapsed = start.elapsed().as_secs_f64();
     if let Some(mut w) = writer {
         w.flush().map_err(io_err)?;
+    }
+    if let Some(v) = view {
+        v.finish()?;
     }
 
     if args.out.is_none() || std::env::var_os("MARINE_SITL_SUMMARY").is_some() {

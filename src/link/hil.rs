@@ -12,7 +12,7 @@ use super::channels::{apply_pwm, PwmMapKind};
 use super::mavlink_codec::{MavDecoder, MavEncoder};
 use super::ranging::downward_range;
 use crate::config::schema::VehicleKind;
-use crate::sensors::{DvlPing, DvlReport, Every, SensorSuite};
+use crate::sensors::{DvlPing, DvlReport, Every, GpsFix, SensorSuite};
 use crate::sim::{Kinematics, Simulation};
 use mavlink::dialects::ardupilotmega::*;
 use nalgebra::Vector3;
@@ -39,6 +39,32 @@ pub struct HilStats {
     pub peer_system: Option<u32>,
 }
 
+/// What the last HIL_SENSOR and HIL_GPS carried, in SI units (sent as f32 and protocol
+/// units): for what shows a run, which should see what the autopilot saw.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HilReadings {
+    /// Simulation time of the last HIL_SENSOR (µs); 0 before the first.
+    pub time_us: u64,
+    /// Specific force (m/s²) and rates (rad/s), body FRD, with noise and bias.
+    pub accel: Vector3<f64>,
+    pub gyro: Vector3<f64>,
+    /// Magnetic field (gauss), body FRD, as last sampled (100 Hz).
+    pub mag: Vector3<f64>,
+    /// Barometer as last sampled (50 Hz): absolute pressure (hPa), pressure altitude (m), °C.
+    pub pressure_hpa: f64,
+    pub pressure_alt_m: f64,
+    pub temperature_c: f64,
+    /// The last HIL_GPS, if one was sent.
+    pub gps: Option<GpsSent>,
+}
+
+/// One HIL_GPS: its simulation time and the fix, or none (fix type 1: under water).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpsSent {
+    pub time_us: u64,
+    pub fix: Option<GpsFix>,
+}
+
 pub struct HilSession {
     encoder: MavEncoder,
     decoder: MavDecoder,
@@ -54,6 +80,7 @@ pub struct HilSession {
     heartbeat: Every,
     last_mag: Vector3<f64>,
     last_baro: (f64, f64, f64),
+    readings: HilReadings,
     /// UTC (µs since the Unix epoch) at simulation time 0, for HIL_GPS.
     utc_at_zero_us: u64,
     mav_type: MavType,
@@ -89,6 +116,7 @@ impl HilSession {
             heartbeat: Every::new(1_000_000),
             last_mag: Vector3::zeros(),
             last_baro: (1013.25, 0.0, 15.0),
+            readings: HilReadings::default(),
             utc_at_zero_us,
             mav_type: match kind {
                 VehicleKind::Submerged => MavType::MAV_TYPE_SUBMARINE,
@@ -259,6 +287,16 @@ impl HilSession {
         });
         self.encoder.encode(&sensor, &mut self.out);
         self.stats.sensor_messages += 1;
+        self.readings = HilReadings {
+            time_us: t,
+            accel: imu.accel,
+            gyro: imu.gyro,
+            mag: self.last_mag,
+            pressure_hpa: self.last_baro.0,
+            pressure_alt_m: self.last_baro.1,
+            temperature_c: self.last_baro.2,
+            gps: self.readings.gps,
+        };
 
         if self.gps.due(t) {
             let msg = self.gps_message(&k, t);
@@ -317,6 +355,11 @@ impl HilSession {
         &self.out
     }
 
+    /// What the last HIL_SENSOR and HIL_GPS carried.
+    pub fn readings(&self) -> &HilReadings {
+        &self.readings
+    }
+
     /// Clears the output buffer once its bytes have been sent.
     pub fn sent(&mut self) {
         self.out.clear();
@@ -324,7 +367,9 @@ impl HilSession {
 
     fn gps_message(&mut self, k: &Kinematics, t: u64) -> MavMessage {
         let time_usec = self.utc_at_zero_us + t;
-        match self.sensors.gps(k) {
+        let fix = self.sensors.gps(k);
+        self.readings.gps = Some(GpsSent { time_us: t, fix });
+        match fix {
             Some(fix) => {
                 let v = fix.velocity_ned;
                 let ground = v.xy().norm();
