@@ -202,6 +202,34 @@ impl Vehicle {
     /// their draft.
     /// Each actuator's force is scaled by its gain in `drive` (1, or a fault's efficiency).
     pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, drive: &Drive) -> Vector6<f64> {
+        let mut tau = Vector6::zeros();
+        self.each_actuator_wrench(body, s, drive, |_, wrench| tau += wrench);
+        tau
+    }
+
+    /// Each actuator's generalised force at a state (at CO, body axes), one by one: the terms
+    /// [`Vehicle::actuator_wrench`] sums, for what draws them (its first three rows are the
+    /// actuator's force). Actuators past the vehicle's own are zero.
+    pub fn actuator_wrenches(
+        &self,
+        body: &MarineBody,
+        s: &SimState,
+        drive: &Drive,
+    ) -> [Vector6<f64>; MAX_ACTUATORS] {
+        let mut out = [Vector6::zeros(); MAX_ACTUATORS];
+        self.each_actuator_wrench(body, s, drive, |i, wrench| out[i] = wrench);
+        out
+    }
+
+    // One body of code for the sum the integrator uses and the terms a viewer draws, so the
+    // two cannot disagree.
+    fn each_actuator_wrench(
+        &self,
+        body: &MarineBody,
+        s: &SimState,
+        drive: &Drive,
+        mut each: impl FnMut(usize, Vector6<f64>),
+    ) {
         let r = quat_to_matrix(&s.body.attitude);
         let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
         let ctx = FlowContext {
@@ -211,22 +239,29 @@ impl Vehicle {
             voltage: drive.voltage,
         };
         let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
-        let mut tau = Vector6::zeros();
-        for ((a, x), gain) in self.actuators.iter().zip(&s.actuators).zip(&drive.gains) {
+        for (i, ((a, x), gain)) in self
+            .actuators
+            .iter()
+            .zip(&s.actuators)
+            .zip(&drive.gains)
+            .enumerate()
+        {
             if *gain == 0.0 {
                 continue;
             }
             let wrench = a.wrench(*x, &ctx) * *gain;
-            tau += match a.position() {
-                Some(p) if can_breach => {
-                    let depth =
-                        s.body.position_ned.z + (r * p).z + self.environment.surface_elevation;
-                    wrench * immersion(depth)
-                }
-                _ => wrench,
-            };
+            each(
+                i,
+                match a.position() {
+                    Some(p) if can_breach => {
+                        let depth =
+                            s.body.position_ned.z + (r * p).z + self.environment.surface_elevation;
+                        wrench * immersion(depth)
+                    }
+                    _ => wrench,
+                },
+            );
         }
-        tau
     }
 
     /// Each actuator's target under the commands (see [`Actuator::target`]).

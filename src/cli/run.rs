@@ -7,9 +7,11 @@ use super::CliError;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
+use crate::view::FoxgloveView;
 use clap::Args;
 use std::fs::File;
 use std::io::BufWriter;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -95,6 +97,14 @@ pub struct RunArgs {
     /// link only — or `link` (drop=FRACTION, latency=SECONDS). Repeat for several.
     #[arg(long, value_name = "TARGET:KIND[=VALUE]@FROM[:TO]")]
     pub fault: Vec<String>,
+    /// Serve the run live to Foxglove (its WebSocket protocol) on HOST:PORT, by default
+    /// 127.0.0.1:8765: Foxglove → Open connection → Foxglove WebSocket.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = "127.0.0.1:8765", value_parser = super::parse_listen)]
+    pub foxglove: Option<SocketAddr>,
+    /// Record what Foxglove is shown to this MCAP file (created or overwritten).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// What every link's loop reports to: the status line and the truth log.
@@ -106,6 +116,8 @@ pub(super) struct RunOutputs {
     pub status: StatusLine,
     gcs: Option<GroundStations>,
     pub tlog: Option<TlogFile>,
+    /// `--foxglove` and `--record`: the run, live and recorded.
+    pub foxglove: Option<FoxgloveView>,
 }
 
 impl RunOutputs {
@@ -140,7 +152,16 @@ impl RunOutputs {
             Some(GroundStations::open(&args.gcs, args.gcs_sysid, sim)?)
         };
         let tlog = args.tlog.as_deref().map(TlogFile::create).transpose()?;
+        let foxglove = match (args.foxglove, &args.record) {
+            (None, None) => None,
+            (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
+        };
         let mut status = StatusLine::new(args.quiet);
+        if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
+            status.event(&format!(
+                "Foxglove: ws://{addr} (Open connection → Foxglove WebSocket)"
+            ));
+        }
         if let Some(g) = &gcs {
             status.event(&g.describe());
         }
@@ -152,6 +173,7 @@ impl RunOutputs {
             status,
             gcs,
             tlog,
+            foxglove,
         })
     }
 
@@ -179,6 +201,9 @@ impl RunOutputs {
     pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
         self.tick(sim);
         self.status.fault_events(sim);
+        if let Some(view) = self.foxglove.as_mut() {
+            view.publish(sim);
+        }
         if let Some((w, path)) = self.log.as_mut() {
             let io = |source| CliError::Io {
                 path: path.clone(),
@@ -206,6 +231,9 @@ impl RunOutputs {
                 path: path.clone(),
                 source,
             })?;
+        }
+        if let Some(view) = self.foxglove.take() {
+            view.finish()?;
         }
         if let Some(t) = self.tlog.as_mut() {
             t.finish()?;
