@@ -5,8 +5,11 @@
 //! `ARCHITECTURE.md` for the map of the modules and the rules between them.
 
 pub mod actuators;
+pub mod blow_up;
 pub mod cli;
 pub mod config;
+#[doc(hidden)]
+pub mod fuzz_harness;
 pub mod link;
 pub mod math;
 pub mod output;
@@ -15,6 +18,7 @@ pub mod scenario;
 pub mod sea;
 pub mod sensors;
 pub mod sim;
+pub mod stability;
 pub mod start;
 pub mod vehicle;
 

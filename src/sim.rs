@@ -2,8 +2,9 @@
 //! driven by. Clock policy (lockstep, real time, as fast as possible) belongs to the callers.
 
 use crate::actuators::{PerActuator, MAX_ACTUATORS};
+use crate::blow_up::{check_state, BlowUp};
 use crate::math::{quat_to_matrix, Euler};
-use crate::physics::integrator::rk4_step;
+use crate::physics::integrator::{rk4_step_raw, Integrable};
 use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::vehicle::{Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -53,6 +54,9 @@ pub struct Simulation {
     sea: Option<Sea>,
     /// What the sea was doing at the vehicle during the last step.
     pub local_sea: LocalSea,
+    /// Set when a step produced a state that is not finite or is exploding: the simulation
+    /// then holds its last sane state and refuses to step until it is reset.
+    blow_up: Option<Box<BlowUp>>,
 }
 
 impl Simulation {
@@ -69,6 +73,7 @@ impl Simulation {
             steps: 0,
             sea: None,
             local_sea: LocalSea::default(),
+            blow_up: None,
         };
         sim.settle_instant_actuators();
         sim
@@ -102,16 +107,24 @@ impl Simulation {
         self.sea.as_ref()
     }
 
-    /// Back to the initial state at time 0, commands zero (and the sea from its start).
+    /// Back to the initial state at time 0, commands zero (and the sea from its start); a
+    /// blow-up is forgotten.
     pub fn reset(&mut self) {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
+        self.blow_up = None;
         if let Some(sea) = self.sea.as_mut() {
             sea.reset();
             self.update_sea(0, 0.0);
         }
         self.commands = [0.0; MAX_ACTUATORS];
         self.settle_instant_actuators();
+    }
+
+    /// Why the simulation stopped, if a step blew up (see [`BlowUp`]): from then on `step`
+    /// and `advance` do nothing and the state is the last finite one.
+    pub fn blow_up(&self) -> Option<&BlowUp> {
+        self.blow_up.as_deref()
     }
 
     pub fn commands(&self) -> &PerActuator {
@@ -167,40 +180,64 @@ impl Simulation {
         self.local_sea = local;
     }
 
-    fn integrate(&mut self, t_us: u64, h: f64) {
+    /// One RK4 step from `t_us`; false (and the state kept) if it blew up.
+    fn integrate(&mut self, t_us: u64, h: f64) -> bool {
         self.update_sea(t_us, h);
         let (voltage, targets) = self.settle_instant_actuators();
         let (vehicle, commands, external) = (&self.vehicle, &self.commands, &self.external_wrench);
-        self.state = rk4_step(&self.state, h, |s| {
+        let mut next = rk4_step_raw(&self.state, h, |s| {
             vehicle
                 .derivative(s, commands, &targets, external, voltage)
                 .0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
-            robot.clamp_joints(&mut self.state.joints);
-            let twist = robot.twist(&self.state.joints);
-            self.state.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
-            self.state.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
+            robot.clamp_joints(&mut next.joints);
+            let twist = robot.twist(&next.joints);
+            next.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
+            next.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
         }
+        // Before renormalising, which would turn a NaN quaternion into the identity.
+        if let Some(finding) = check_state(&next) {
+            self.blow_up = Some(Box::new(BlowUp::new(
+                &self.vehicle,
+                self.steps + 1,
+                t_us,
+                h,
+                finding,
+                self.state,
+            )));
+            return false;
+        }
+        next.after_step();
+        self.state = next;
         self.steps += 1;
+        true
     }
 
-    /// One physics step of `dt_us`.
+    /// One physics step of `dt_us` (nothing once the simulation has blown up).
     pub fn step(&mut self) {
-        self.integrate(self.time_us, self.dt_us as f64 * 1e-6);
-        self.time_us += self.dt_us;
+        if self.blow_up.is_some() {
+            return;
+        }
+        if self.integrate(self.time_us, self.dt_us as f64 * 1e-6) {
+            self.time_us += self.dt_us;
+        }
     }
 
-    /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`.
+    /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`; after a
+    /// blow-up, the time stays at the last finite state.
     pub fn advance(&mut self, duration_us: u64) {
-        if duration_us == 0 {
+        if duration_us == 0 || self.blow_up.is_some() {
             return;
         }
         let n = duration_us.div_ceil(self.dt_us);
         let h = duration_us as f64 * 1e-6 / n as f64;
         for i in 0..n {
-            self.integrate(self.time_us + i * duration_us / n, h);
+            if !self.integrate(self.time_us + i * duration_us / n, h) {
+                self.time_us += i * duration_us / n;
+                return;
+            }
         }
         self.time_us += duration_us;
     }
@@ -218,7 +255,12 @@ impl Simulation {
         );
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
-        let acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);
+        let mut acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);
+        if self.blow_up.is_some() && !acceleration_body.iter().all(|a| a.is_finite()) {
+            // Held at the last finite state, which may be on the edge of overflowing: what the
+            // links send stays finite.
+            acceleration_body = Vector3::zeros();
+        }
         let gravity_body = r.transpose() * Vector3::new(0.0, 0.0, self.vehicle.environment.gravity);
         Kinematics {
             time_us: self.time_us,

@@ -8,6 +8,7 @@ use crate::math::quat_to_matrix;
 use crate::physics::equilibrium::{buoyancy, rest_state, Buoyancy, PartialPose};
 use crate::physics::wheeled::{WheeledKind, WheeledRobot};
 use crate::physics::{MarineBody, Restoring};
+use crate::stability::{ShowEigenvalue, Stability};
 use crate::vehicle::Dynamics;
 use crate::vehicle::Vehicle;
 use nalgebra::Matrix6;
@@ -68,9 +69,37 @@ pub fn report(v: &Vehicle) -> String {
         Dynamics::Marine(b) => marine_report(&mut o, v, b),
         Dynamics::Wheeled(w) => wheeled_report(&mut o, w),
     }
+    stability_report(&mut o, v);
     navigation_report(&mut o, v);
     links_report(&mut o, v);
     o
+}
+
+/// The stiffest mode and the longest RK4 step it allows (see src/stability.rs), against the
+/// default step, and any mode that grows at rest whatever the step.
+fn stability_report(o: &mut String, v: &Vehicle) {
+    let _ = writeln!(
+        o,
+        "\nnumerical stability (RK4; the dynamics linearised about rest)"
+    );
+    match Stability::of(v) {
+        Err(e) => {
+            let _ = writeln!(o, "  cannot linearise: {e}");
+        }
+        Ok(st) => {
+            for line in st.describe(crate::sim::DEFAULT_DT_US as f64 * 1e-6) {
+                let _ = writeln!(o, "  {line}");
+            }
+            for m in st.unstable() {
+                let _ = writeln!(
+                    o,
+                    "  unstable at rest   {}: λ = {} grows whatever the step",
+                    m.label,
+                    ShowEigenvalue(m.eigenvalue)
+                );
+            }
+        }
+    }
 }
 
 /// The DVL and acoustic positioning, which only some links send (say which).

@@ -58,6 +58,9 @@ pub enum CliError {
     },
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
+    /// The simulation stopped on a state that was not finite or was exploding.
+    #[error("{0}")]
+    BlowUp(Box<crate::blow_up::BlowUp>),
 }
 
 /// The sea a run meets: a scenario file and the one-off flags, on `run` and `simulate`.

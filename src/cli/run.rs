@@ -99,6 +99,7 @@ pub(super) struct RunOutputs {
     pub status: StatusLine,
     gcs: Option<GroundStations>,
     pub tlog: Option<TlogFile>,
+    blow_up_told: bool,
 }
 
 impl RunOutputs {
@@ -145,12 +146,22 @@ impl RunOutputs {
             status,
             gcs,
             tlog,
+            blow_up_told: false,
         })
     }
 
     /// Whatever the simulation does: the ground stations' view, on the wall clock (it
     /// returns at once when nothing is due). Links call it from their loops, waiting or not.
     pub fn tick(&mut self, sim: &Simulation) {
+        // Once per blow-up (a reset forgets it, and the next one is told again).
+        match (sim.blow_up(), self.blow_up_told) {
+            (Some(b), false) => {
+                self.status.event(&format!("marine-sitl: {b}"));
+                self.blow_up_told = true;
+            }
+            (None, true) => self.blow_up_told = false,
+            _ => {}
+        }
         if let Some(g) = self.gcs.as_mut() {
             g.tick(sim, &mut self.status, self.tlog.as_mut());
         }

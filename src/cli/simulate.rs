@@ -228,6 +228,13 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             break;
         }
         sim.step();
+        if let Some(b) = sim.blow_up() {
+            // The rows up to the last finite state stay in the CSV for a look at the growth.
+            if let Some(w) = writer.as_mut() {
+                w.flush().map_err(io_err)?;
+            }
+            return Err(CliError::BlowUp(Box::new(b.clone())));
+        }
         step += 1;
         let p = sim.state.body.position_ned;
         path_length += (p - last_pos).norm();

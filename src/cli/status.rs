@@ -56,6 +56,12 @@ impl StatusLine {
         if self.quiet || self.last.elapsed() < self.interval {
             return;
         }
+        // After a blow-up the links keep answering with the last finite state: say why it
+        // stands still.
+        let link_state = match sim.blow_up() {
+            Some(b) => format!("STOPPED: {} — {}", b.headline(), self.link_state),
+            None => self.link_state.clone(),
+        };
         let wall = self.last.elapsed().as_secs_f64();
         let rtf = sim.time_us.saturating_sub(self.last_sim_us) as f64 * 1e-6 / wall;
         let rate = frames.saturating_sub(self.last_frames) as f64 / wall;
@@ -75,7 +81,7 @@ impl StatusLine {
             k.position_ned.y,
             k.position_ned.z,
             heading,
-            self.link_state
+            link_state
         );
         let mut err = std::io::stderr().lock();
         if self.tty {

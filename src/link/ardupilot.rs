@@ -20,6 +20,9 @@ pub const MAGIC_16: u16 = 18458;
 pub const MAGIC_32: u16 = 29569;
 /// The simulator's port for instance 0; instance N uses 9002 + 10·N.
 pub const DEFAULT_PORT: u16 = 9002;
+/// The longest run of missed frames (µs of simulated time) the link steps over; a longer
+/// jump in the frame count is not simulated (see [`ArduPilotLink::handle`]).
+pub const MAX_FRAME_GAP_US: u64 = 60_000_000;
 
 pub fn port_for_instance(instance: u16) -> u16 {
     DEFAULT_PORT + 10 * instance
@@ -248,11 +251,24 @@ impl ArduPilotLink {
             }
             FrameKind::First => self.rebase(count, packet.frame_rate, sim.time_us),
             FrameKind::New { missed } => {
-                self.stats.missed += u64::from(missed);
+                let last = self.last_count.unwrap_or(count);
                 if packet.frame_rate != self.rate {
-                    let last = self.last_count.unwrap_or(count);
                     let t = self.frame_time_us(last);
                     self.rebase(last, packet.frame_rate, t);
+                }
+                let gap_us = u64::from(missed) * 1_000_000 / u64::from(packet.frame_rate.max(1));
+                if gap_us > MAX_FRAME_GAP_US {
+                    // Not frames ArduPilot skipped (it never jumps ahead) but a stray sender
+                    // or a corrupted count: simulating hours of it would stall the link.
+                    // One frame's step from here, and say so once.
+                    self.rebase(count - 1, packet.frame_rate, sim.time_us);
+                    self.notice = Some(format!(
+                        "frame count jumped from {last} to {count} ({:.0} s at {} Hz): not simulated; stepping on from here",
+                        gap_us as f64 * 1e-6,
+                        packet.frame_rate
+                    ));
+                } else {
+                    self.stats.missed += u64::from(missed);
                 }
             }
         }
