@@ -27,6 +27,8 @@ pub struct Mode {
     /// The longest RK4 step under which it does not grow (s); `None` for a neutral mode
     /// (λ = 0: a free drift or heading) or one that grows at any step (unstable at rest).
     pub max_step: Option<f64>,
+    /// A mode of the rigid body in the water (not an actuator's or a wheel's lag).
+    pub body: bool,
 }
 
 impl Mode {
@@ -142,7 +144,11 @@ impl Stability {
                     let d = (act.state_rate(targets[i] + e, targets[i])
                         - act.state_rate(targets[i] - e, targets[i]))
                         / (2.0 * e);
-                    modes.push(mode(Complex::new(d, 0.0), format!("{} lag", act.name))?);
+                    modes.push(mode(
+                        Complex::new(d, 0.0),
+                        format!("{} lag", act.name),
+                        false,
+                    )?);
                 }
             }
             Dynamics::Wheeled(robot) => {
@@ -160,7 +166,7 @@ impl Stability {
                     } else {
                         format!("steering {} lag", k - nw + 1)
                     };
-                    modes.push(mode(Complex::new(d, 0.0), label)?);
+                    modes.push(mode(Complex::new(d, 0.0), label, false)?);
                 }
             }
         }
@@ -169,10 +175,13 @@ impl Stability {
 
     /// The mode that allows the shortest step.
     pub fn stiffest(&self) -> Option<&Mode> {
-        self.modes
-            .iter()
-            .filter(|m| m.max_step.is_some() && !m.is_unstable())
-            .min_by(|a, b| a.max_step.partial_cmp(&b.max_step).unwrap())
+        stiffest_of(self.modes.iter())
+    }
+
+    /// The rigid body's own stiffest mode (what its inertia, damping and restoring allow,
+    /// whatever the actuators' lags).
+    pub fn stiffest_body(&self) -> Option<&Mode> {
+        stiffest_of(self.modes.iter().filter(|m| m.body))
     }
 
     /// The longest stable RK4 step (s), if any mode limits it.
@@ -185,9 +194,26 @@ impl Stability {
         self.modes.iter().filter(|m| m.is_unstable())
     }
 
-    /// The two lines `check` prints: the stiffest mode, and the step it allows against
-    /// `dt` (s), the step that will be used.
-    pub fn describe(&self, dt: f64) -> [String; 2] {
+    /// The lines `check` prints: the stiffest mode, and the step it allows against `dt`
+    /// (s), the step that will be used; and when that mode is an actuator's lag, the body's
+    /// own stiffest mode and its step.
+    pub fn describe(&self, dt: f64) -> Vec<String> {
+        let mut lines = self.describe_stiffest(dt).to_vec();
+        if let (Some(m), Some(b)) = (self.stiffest(), self.stiffest_body()) {
+            if !m.body {
+                lines.push(format!(
+                    "stiffest body mode {}: λ = {}, time constant {}, largest step {}",
+                    b.label,
+                    ShowEigenvalue(b.eigenvalue),
+                    seconds(b.time_constant()),
+                    seconds(b.max_step.unwrap_or(f64::INFINITY))
+                ));
+            }
+        }
+        lines
+    }
+
+    fn describe_stiffest(&self, dt: f64) -> [String; 2] {
         match self.stiffest() {
             None => [
                 "stiffest mode      none: nothing here limits the step".to_string(),
@@ -224,6 +250,12 @@ impl Stability {
     }
 }
 
+fn stiffest_of<'a>(modes: impl Iterator<Item = &'a Mode>) -> Option<&'a Mode> {
+    modes
+        .filter(|m| m.max_step.is_some() && !m.is_unstable())
+        .min_by(|a, b| a.max_step.partial_cmp(&b.max_step).unwrap())
+}
+
 /// `1.234 ms`, `12.3 µs`, `0.250 s`.
 pub fn seconds(t: f64) -> String {
     if !t.is_finite() {
@@ -237,7 +269,7 @@ pub fn seconds(t: f64) -> String {
     }
 }
 
-fn mode(eigenvalue: Complex<f64>, label: String) -> Result<Mode, String> {
+fn mode(eigenvalue: Complex<f64>, label: String, body: bool) -> Result<Mode, String> {
     if !(eigenvalue.re.is_finite() && eigenvalue.im.is_finite()) {
         return Err(format!("the {label} mode's eigenvalue is not finite"));
     }
@@ -245,6 +277,7 @@ fn mode(eigenvalue: Complex<f64>, label: String) -> Result<Mode, String> {
         eigenvalue,
         label,
         max_step: rk4_max_step(eigenvalue),
+        body,
     })
 }
 
@@ -348,7 +381,7 @@ fn body_modes(a: &DMatrix<f64>) -> Result<Vec<Mode>, String> {
                 s(i).partial_cmp(&s(j)).unwrap_or(std::cmp::Ordering::Equal)
             })
             .unwrap_or(0);
-        modes.push(mode(*lambda, DOF[dof].to_string())?);
+        modes.push(mode(*lambda, DOF[dof].to_string(), true)?);
     }
     Ok(modes)
 }

@@ -132,3 +132,59 @@ fn a_refused_vehicle_file_says_where() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Regression (found while writing the ArduPilot harness, which would hang on it): a packet
+/// whose frame count jumps far ahead — a stray sender, a corrupted count — made the link
+/// simulate every "missed" frame: from frame 0 to 4 294 967 295 at 1 Hz is 136 years of
+/// physics in one call. A jump beyond a minute is stepped as one frame and told once; a real
+/// gap is still stepped and counted.
+#[test]
+fn a_frame_count_jump_of_years_is_not_simulated() {
+    use marine_sitl::link::ardupilot::{encode_servo_packet, ArduPilotLink};
+    use std::time::Instant;
+    let mut sim =
+        marine_sitl::Simulation::new(marine_sitl::fuzz_harness::base_vehicle().clone(), 1000);
+    let mut link = ArduPilotLink::new();
+    let from = "127.0.0.1:9003".parse().unwrap();
+    let hover = [1500u16; 8];
+    link.handle(&encode_servo_packet(1, 0, &hover), from, &mut sim)
+        .unwrap();
+    let started = Instant::now();
+    link.handle(&encode_servo_packet(1, u32::MAX, &hover), from, &mut sim)
+        .unwrap();
+    assert!(started.elapsed().as_secs_f64() < 5.0);
+    assert_eq!(sim.time_us, 1_000_000, "one frame of 1 s, not 136 years");
+    let notice = link.notice.take().expect("told");
+    assert!(
+        notice.contains("frame count jumped from 0 to 4294967295")
+            && notice.contains("not simulated"),
+        "{notice}"
+    );
+    assert_eq!(link.stats.missed, 0);
+
+    // At 1 kHz: a 10 s gap is real missed frames, stepped and counted; then a jump of a day.
+    let mut sim =
+        marine_sitl::Simulation::new(marine_sitl::fuzz_harness::base_vehicle().clone(), 1000);
+    let mut link = ArduPilotLink::new();
+    link.handle(&encode_servo_packet(1000, 0, &hover), from, &mut sim)
+        .unwrap();
+    link.handle(&encode_servo_packet(1000, 10_000, &hover), from, &mut sim)
+        .unwrap();
+    assert_eq!((sim.time_us, link.stats.missed), (10_000_000, 9_999));
+    assert!(link.notice.is_none());
+    link.handle(
+        &encode_servo_packet(1000, 86_410_000, &hover),
+        from,
+        &mut sim,
+    )
+    .unwrap();
+    assert_eq!(sim.time_us, 10_001_000);
+    link.handle(
+        &encode_servo_packet(1000, 86_410_001, &hover),
+        from,
+        &mut sim,
+    )
+    .unwrap();
+    assert_eq!(sim.time_us, 10_002_000, "and on frame by frame from there");
+    assert_eq!(link.stats.missed, 9_999);
+}
