@@ -25,12 +25,18 @@ pub fn base_vehicle() -> &'static Vehicle {
     })
 }
 
-/// Simulated time after which a harness stops feeding input (µs): the fuzzer looks for
-/// crashes in parsing and mapping, not in hours of physics.
-const MAX_SIM_US: u64 = 120_000_000;
+/// Simulated time after which the ArduPilot harness stops feeding datagrams (µs): the
+/// fuzzer looks for crashes in parsing, lockstep and mapping, not in minutes of physics (a
+/// packet at 1 Hz is a second of it, a gap up to a minute).
+const MAX_SIM_US: u64 = 10_000_000;
 
-/// A physics step as coarse as the HIL sensor step: fast, and still a real simulation.
-const HARNESS_DT_US: u64 = 4_000;
+/// A coarse physics step (20 ms, a fourteenth of the catalogue's stability limit): the
+/// fuzzer runs more inputs, and it is still a real simulation.
+const HARNESS_DT_US: u64 = 20_000;
+
+/// Steps the MAVLink harness takes at most (one per chunk that brought actuator messages,
+/// as the HIL runner steps in lockstep).
+const MAX_HIL_STEPS: u32 = 64;
 
 /// What the ArduPilot harness saw.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -90,23 +96,27 @@ pub struct MavlinkOutcome {
 }
 
 /// Feeds the input to a [`HilSession`] driving a simulation, in chunks of 7 bytes so that
-/// frames straddle reads as on a serial line, advancing the simulation one sensor step and
-/// emitting after each chunk, as the HIL runner does. The same bytes all at once through a
-/// bare [`MavDecoder`] must give the same messages and drops: framing may not depend on how
-/// the bytes arrive.
+/// frames straddle reads as on a serial line; after a chunk that brought actuator messages
+/// it advances one sensor step and emits, as the HIL runner does in lockstep (up to
+/// [`MAX_HIL_STEPS`]). The same bytes all at once through a bare [`MavDecoder`] must give the
+/// same messages and drops: framing may not depend on how the bytes arrive.
 pub fn mavlink_input(data: &[u8]) -> MavlinkOutcome {
     let vehicle = base_vehicle();
     let mut sim = Simulation::new(vehicle.clone(), HARNESS_DT_US);
     let sensors = SensorSuite::for_vehicle(vehicle, Some(1)).expect("sensors of the base vehicle");
     let mut session = HilSession::new(sensors, vehicle.kind, 1_700_000_000_000_000);
-    let mut actuators = 0u64;
+    let (mut actuators, mut steps) = (0u64, 0u32);
+    let _ = session.emit(&sim);
+    session.sent();
     for chunk in data.chunks(7) {
-        actuators += session.receive(chunk, &mut sim) as u64;
-        if sim.time_us < MAX_SIM_US {
+        let n = session.receive(chunk, &mut sim) as u64;
+        actuators += n;
+        if n > 0 && steps < MAX_HIL_STEPS {
+            steps += 1;
             sim.advance(SENSOR_STEP_US);
+            let _ = session.emit(&sim);
+            session.sent();
         }
-        let _ = session.emit(&sim);
-        session.sent();
     }
     for (i, c) in sim.commands().iter().enumerate() {
         assert!(

@@ -54,8 +54,9 @@ fn heavy() -> marine_sitl::Vehicle {
 
 /// Commands that never settle: each thruster on a sine of its own period (7 to 23 s, so the
 /// pattern does not repeat within the hour), reversed in sign every 97 s, with a full-power
-/// burst of 2 s every minute. Vertical thrusters (5–8) at half amplitude, with no mean, so that
-/// the ROV wanders up and down by metres but stays off the seafloor.
+/// burst of 2 s every minute. Vertical thrusters (5–8) at half amplitude: a T200 pushes less
+/// in reverse than forward, so the ROV wanders from the surface down to the seafloor (10 m)
+/// and back, and the soak goes through breaching and seafloor contact too.
 fn command(i: usize, t: f64) -> f64 {
     let period = 7.0 + 2.3 * i as f64;
     let phase = 0.7 * i as f64;
@@ -179,8 +180,13 @@ fn check_soak(duration_s: u64) {
     assert!(bits(&a.final_state)
         .iter()
         .all(|&x| f64::from_bits(x).is_finite()));
-    // Off the seafloor (10 m) all along: the bound has no contact springs in it.
-    assert!(a.depth_range.1 < 9.5, "{:?}", a.depth_range);
+    // Within the water column: the seafloor's contact springs hold it (10 m, plus the
+    // centimetres a spring of 4 Hz gives under the thrust), the surface lets it breach.
+    assert!(
+        a.depth_range.0 > -0.5 && a.depth_range.1 < 10.5,
+        "{:?}",
+        a.depth_range
+    );
     let b = soak(duration_s);
     assert_eq!(
         bits(&a.final_state),
