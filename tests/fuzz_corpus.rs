@@ -188,3 +188,23 @@ fn a_frame_count_jump_of_years_is_not_simulated() {
     assert_eq!(sim.time_us, 10_002_000, "and on frame by frame from there");
     assert_eq!(link.stats.missed, 9_999);
 }
+
+/// Regression (a hang, found by reading the loader while the vehicle-file fuzzer ran, which
+/// had not reached it in its 130 000 inputs): `strips` of the cross-flow drag is summed at
+/// every evaluation, and `strips = 100000000` on the Otter made 10 ms of simulation take over
+/// 20 s. Now refused, with the key.
+#[test]
+fn a_cross_flow_integral_of_a_hundred_million_strips_is_refused() {
+    let data = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fuzz/corpus/vehicle_file/crash-cross-flow-strips-hang.toml"),
+    )
+    .unwrap();
+    match vehicle_file(&data) {
+        VehicleOutcome::Invalid(m) => assert!(
+            m.contains("hydrodynamics.cross_flow.strips") && m.contains("at most 1000"),
+            "{m}"
+        ),
+        other => panic!("{other:?}"),
+    }
+}

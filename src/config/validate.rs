@@ -21,6 +21,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// Most strips a cross-flow drag integral may have.
+pub const MAX_CROSS_FLOW_STRIPS: usize = 1000;
+
 struct Checker<'a> {
     path: &'a Path,
 }
@@ -515,6 +518,17 @@ fn build_body(
         let draft = c.positive("hydrodynamics.cross_flow.draft_m", cf.draft_m)?;
         if cf.strips == 0 {
             return Err(c.invalid("hydrodynamics.cross_flow.strips", "must be at least 1"));
+        }
+        // Every strip is summed at every evaluation (four per step): a hundred million of
+        // them made one step take seconds. Past a thousand the integral does not change.
+        if cf.strips > MAX_CROSS_FLOW_STRIPS {
+            return Err(c.invalid(
+                "hydrodynamics.cross_flow.strips",
+                format!(
+                    "{} strips: at most {MAX_CROSS_FLOW_STRIPS} (each is summed four times a step; 20 are plenty)",
+                    cf.strips
+                ),
+            ));
         }
         body.cross_flow = Some(CrossFlowDrag {
             length,
