@@ -299,3 +299,89 @@ fn the_catalogue_is_within_its_limits_at_the_default_step() {
         assert_eq!(st.unstable().count(), 0, "{name}: {:?}", st.modes);
     }
 }
+
+#[test]
+fn the_free_running_mavlink_link_does_not_flood_after_a_blow_up() {
+    use marine_sitl::link::hil_runner::{serve, ClockOptions};
+    use marine_sitl::link::transport::{LinkSpec, Transport};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{mpsc, Arc};
+    use std::time::{Duration, Instant};
+
+    // Real time, 4 ms sensor steps on a body stable only up to 2.8 ms: it blows up within
+    // a tenth of a second, and its time then stands still.
+    let vehicle = tiny();
+    let mut sim = Simulation::new(vehicle, 6_000);
+    sim.external_wrench[3] = 0.01;
+    let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
+    let mut session = HilSession::new(sensors, sim.vehicle.kind, 0);
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let (tx, rx) = mpsc::channel();
+    let handle = std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let spec = LinkSpec::UdpIn("127.0.0.1:0".into());
+            let mut transport = Transport::open(&spec).await.unwrap();
+            tx.send(transport.local_addr().unwrap()).unwrap();
+            let clock = ClockOptions {
+                speedup: Some(1.0),
+                lockstep_timeout: Duration::from_millis(10),
+            };
+            serve(
+                &mut transport,
+                &mut sim,
+                &mut session,
+                clock,
+                &flag,
+                |_, _, _| {},
+            )
+            .await
+            .unwrap();
+        });
+        sim
+    });
+    let to = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(20)))
+        .unwrap();
+    let mut hello = Vec::new();
+    let mut encoder = marine_sitl::link::mavlink_codec::MavEncoder::new(1, 1);
+    encoder.encode(
+        &MavMessage::HEARTBEAT(mavlink::dialects::ardupilotmega::HEARTBEAT_DATA::default()),
+        &mut hello,
+    );
+    sock.send_to(&hello, to).unwrap();
+    let started = Instant::now();
+    let mut decoder = MavDecoder::new();
+    let mut buf = [0u8; 65536];
+    let (mut late, mut stamps) = (0, Vec::new());
+    while started.elapsed() < Duration::from_millis(1200) {
+        if let Ok((n, _)) = sock.recv_from(&mut buf) {
+            decoder.push(&buf[..n]);
+        }
+        while let Some(m) = decoder.next_message() {
+            if let Ok((_, MavMessage::HIL_SENSOR(s))) = m {
+                if started.elapsed() > Duration::from_millis(700) {
+                    late += 1;
+                }
+                stamps.push(s.time_usec);
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let sim = handle.join().unwrap();
+    assert!(sim.blow_up().is_some(), "it blew up");
+    // The last half second: the frozen state at the sensor rate (250 Hz), not a flood.
+    assert!(
+        late > 20 && late < 250,
+        "{late} HIL_SENSOR in the last 0.5 s"
+    );
+    assert!(
+        stamps.windows(2).all(|w| w[1] >= w[0]),
+        "time never goes back"
+    );
+}

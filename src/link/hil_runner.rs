@@ -86,6 +86,11 @@ pub async fn serve(
             anchor = None;
             Instant::now() + clock.lockstep_timeout
         } else {
+            if sim.blow_up().is_some() {
+                // Simulated time stands still after a blow-up: pace the unchanging stream by
+                // the wall clock instead of racing to catch up with it.
+                anchor = None;
+            }
             let speed = clock.speedup.unwrap_or(1.0).max(1e-3);
             let (t0, s0) = *anchor.get_or_insert((Instant::now(), sim.time_us));
             t0 + Duration::from_secs_f64((sim.time_us + SENSOR_STEP_US - s0) as f64 * 1e-6 / speed)
