@@ -111,7 +111,8 @@ pub fn check_state(s: &SimState) -> Option<Finding> {
 /// from then on, until it is reset.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BlowUp {
-    /// The step that failed, counting from 1 since the start (or the last reset).
+    /// The step that failed: one more than the steps the simulation had taken
+    /// (`Simulation::steps`, which a reset does not zero).
     pub step: u64,
     /// Simulated time of the last sane state (µs): the failed step started there.
     pub time_us: u64,
