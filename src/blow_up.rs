@@ -92,16 +92,17 @@ pub fn check_state(s: &SimState) -> Option<Finding> {
     if !s.joints.iter().all(|x| x.is_finite()) {
         return Some(Finding::NotFinite("wheel joint state"));
     }
-    // Everything is finite (the sum only overflowed): the bounds.
+    // Everything is finite (the sum may only have overflowed): the bounds, on numbers that
+    // compare.
     let speed = speed2.sqrt();
-    if !(speed <= MAX_SPEED_M_S) {
+    if speed > MAX_SPEED_M_S {
         return Some(Finding::Speed(speed));
     }
     let rate = rate2.sqrt();
-    if !(rate <= MAX_RATE_RAD_S) {
+    if rate > MAX_RATE_RAD_S {
         return Some(Finding::Rate(rate));
     }
-    if !((norm - 1.0).abs() <= MAX_NORM_DRIFT) {
+    if (norm - 1.0).abs() > MAX_NORM_DRIFT {
         return Some(Finding::AttitudeNorm((norm - 1.0).abs()));
     }
     None
@@ -203,12 +204,10 @@ fn short_seconds(t: f64) -> String {
     let e = t.log10().floor();
     let scale = 10f64.powf(e - 1.0);
     let v = (t / scale).floor() * scale;
-    format!(
-        "{}",
-        format!("{v:.12}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-    )
+    format!("{v:.12}")
+        .trim_end_matches('0')
+        .trim_end_matches('.')
+        .to_string()
 }
 
 impl fmt::Display for BlowUp {

@@ -253,9 +253,10 @@ fn the_step_loop_allocates_nothing() {
 #[test]
 fn the_step_loop_in_a_sea_allocates_nothing() {
     let mut sim = Simulation::new(heavy(), DEFAULT_DT_US);
-    let mut sea = marine_sitl::sea::SeaSpec::default();
-    sea.waves = Some(marine_sitl::scenario::parse_waves_flag("hs=0.5,tp=5").unwrap());
-    sim.set_sea(sea);
+    sim.set_sea(marine_sitl::sea::SeaSpec {
+        waves: Some(marine_sitl::scenario::parse_waves_flag("hs=0.5,tp=5").unwrap()),
+        ..Default::default()
+    });
     for _ in 0..1_000 {
         sim.step();
     }
