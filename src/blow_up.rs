@@ -8,6 +8,7 @@
 //! typical, so the state goes from normal to 1e300 and NaN in a few dozen steps. Without the
 //! guard, NaN would reach the autopilot as a state, the CSV and the status line.
 
+use crate::actuators::PerActuator;
 use crate::stability::{seconds, ShowEigenvalue, Stability};
 use crate::vehicle::{SimState, Vehicle};
 use std::fmt;
@@ -93,12 +94,21 @@ pub fn check_state(s: &SimState) -> Option<Finding> {
         return Some(Finding::NotFinite("wheel joint state"));
     }
     // Everything is finite (the sum may only have overflowed): the bounds, on numbers that
-    // compare.
-    let speed = speed2.sqrt();
+    // compare. A square that overflowed is a norm above 1e154: the largest component says
+    // enough.
+    let speed = if speed2.is_finite() {
+        speed2.sqrt()
+    } else {
+        b.velocity_body.amax()
+    };
     if speed > MAX_SPEED_M_S {
         return Some(Finding::Speed(speed));
     }
-    let rate = rate2.sqrt();
+    let rate = if rate2.is_finite() {
+        rate2.sqrt()
+    } else {
+        b.rates_body.amax()
+    };
     if rate > MAX_RATE_RAD_S {
         return Some(Finding::Rate(rate));
     }
@@ -121,14 +131,18 @@ pub struct BlowUp {
     pub h: f64,
     pub finding: Finding,
     pub last_finite: SimState,
-    /// The vehicle's modes about rest, for the likely cause (`None` if it could not be
-    /// linearised).
+    /// The vehicle's modes about rest, as `check` prints them, for the likely cause
+    /// (`None` if it could not be linearised).
     pub stability: Option<Stability>,
+    /// Its modes about the last finite state under the commands of the failed step: in
+    /// motion, damping, drag and fin lift that are zero at rest count.
+    pub in_motion: Option<Stability>,
 }
 
 impl BlowUp {
     pub(crate) fn new(
         vehicle: &Vehicle,
+        commands: &PerActuator,
         step: u64,
         time_us: u64,
         h: f64,
@@ -142,6 +156,7 @@ impl BlowUp {
             finding,
             last_finite,
             stability: Stability::of(vehicle).ok(),
+            in_motion: Stability::at(vehicle, &last_finite, commands).ok(),
         }
     }
 
@@ -156,43 +171,81 @@ impl BlowUp {
 
     /// The likely cause, in one sentence.
     pub fn cause(&self) -> String {
-        let Some(st) = &self.stability else {
+        let limit_of = |st: &Option<Stability>| {
+            st.as_ref()
+                .and_then(|s| s.stiffest().cloned())
+                .and_then(|m| m.max_step.map(|h| (m, h)))
+        };
+        // Too large a step for the vehicle as `check` sees it, at rest.
+        if let Some((m, limit)) = limit_of(&self.stability) {
+            if self.h > limit {
+                return format!(
+                    "the step {} is too large for the stiffest mode ({}, λ = {}, time constant {}): \
+                     RK4 is stable up to {} — {}; see `marine-sitl check`",
+                    seconds(self.h),
+                    m.label,
+                    ShowEigenvalue(m.eigenvalue),
+                    seconds(m.time_constant()),
+                    seconds(limit),
+                    remedy(limit)
+                );
+            }
+        }
+        // Too large for the vehicle as it was moving just before.
+        if let Some((m, limit)) = limit_of(&self.in_motion) {
+            if self.h > limit {
+                return format!(
+                    "the step {} is within the limit at rest, but not in motion: at the last finite \
+                     state the stiffest mode is {} (λ = {}), stable up to {} (damping, drag and \
+                     fin lift grow with speed) — {}",
+                    seconds(self.h),
+                    m.label,
+                    ShowEigenvalue(m.eigenvalue),
+                    seconds(limit),
+                    remedy(limit)
+                );
+            }
+        }
+        // The attitude turned too far within one step (the body rate × the step).
+        if let Finding::AttitudeNorm(_) = self.finding {
+            let w = self.last_finite.body.rates_body.norm();
+            if w * self.h > 0.5 {
+                return format!(
+                    "the body turned {:.2} rad in one step ({:.1} rad/s × {}): the attitude needs \
+                     well under a radian a step — use --dt {} or less",
+                    w * self.h,
+                    w,
+                    seconds(self.h),
+                    short_seconds(0.5 / w)
+                );
+            }
+        }
+        if self.stability.is_none() {
             return "the vehicle could not be linearised to say which mode is too stiff; \
                     try a smaller --dt and check the file's inertia and damping"
                 .into();
-        };
-        match st.stiffest() {
-            Some(m) => {
-                let limit = m.max_step.unwrap_or(f64::INFINITY);
-                if self.h > limit {
-                    format!(
-                        "the step {} is too large for the stiffest mode ({}, λ = {}, time constant {}): \
-                         RK4 is stable up to {} — use --dt {} or less, or make that mode slower \
-                         (more inertia or added mass, less damping or stiffness); see `marine-sitl check`",
-                        seconds(self.h),
-                        m.label,
-                        ShowEigenvalue(m.eigenvalue),
-                        seconds(m.time_constant()),
-                        seconds(limit),
-                        short_seconds(limit * 0.9)
-                    )
-                } else {
-                    format!(
-                        "the step {} is within the stiffest mode's limit at rest ({}: {}), but \
-                         damping and drag grow with speed, so the vehicle in motion is stiffer: \
-                         try a smaller --dt",
-                        seconds(self.h),
-                        m.label,
-                        seconds(limit)
-                    )
-                }
-            }
-            None => format!(
-                "no mode at rest limits the step; something in motion grew without bound: \
-                 try a smaller --dt than {}",
-                seconds(self.h)
-            ),
         }
+        format!(
+            "the step {} is within every limit the linearisation finds, at rest and at the last \
+             finite state, so something grew faster than linearly: try a smaller --dt",
+            seconds(self.h)
+        )
+    }
+}
+
+/// What to do about a limit of `limit` s.
+fn remedy(limit: f64) -> String {
+    if limit * 0.9 >= 1e-6 {
+        format!(
+            "use --dt {} or less, or make that mode slower (more inertia or added mass, less \
+             damping or stiffness)",
+            short_seconds(limit * 0.9)
+        )
+    } else {
+        "no --dt can hold it (the smallest is 1 µs): make that mode slower (more inertia or \
+         added mass, less damping or stiffness), or check the file for a number off by orders \
+         of magnitude"
+            .into()
     }
 }
 

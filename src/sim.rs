@@ -201,6 +201,7 @@ impl Simulation {
         if let Some(finding) = check_state(&next) {
             self.blow_up = Some(Box::new(BlowUp::new(
                 &self.vehicle,
+                &self.commands,
                 self.steps + 1,
                 t_us,
                 h,

@@ -10,6 +10,7 @@
 //! About rest only: quadratic damping, cross-flow drag and fin lift are zero there and grow
 //! with speed, so a vehicle at full speed is somewhat stiffer than this says.
 
+use crate::actuators::PerActuator;
 use crate::vehicle::{Dynamics, SimState, Vehicle};
 use nalgebra::{Complex, DMatrix, DVector, Schur, UnitQuaternion, Vector3};
 use std::fmt;
@@ -51,7 +52,9 @@ impl fmt::Display for ShowEigenvalue {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let l = self.0;
         let sig = |x: f64| {
-            if x.abs() >= 100.0 {
+            if x.abs() >= 1e6 {
+                format!("{x:.3e}")
+            } else if x.abs() >= 100.0 {
                 format!("{x:.1}")
             } else {
                 format!("{x:.3}")
@@ -122,17 +125,24 @@ impl Stability {
     /// Linearises the vehicle about rest at its initial pose, commands zero. An error says
     /// why it could not (a derivative that is not finite there).
     pub fn of(v: &Vehicle) -> Result<Self, String> {
-        let mut modes = Vec::new();
-        let zero = [0.0; crate::actuators::MAX_ACTUATORS];
-        let voltage = v.voltage(&zero);
-        let targets = v.actuator_targets(&zero, voltage);
         let mut rest = v.initial_state();
         rest.body.velocity_body = Vector3::zeros();
         rest.body.rates_body = Vector3::zeros();
+        Self::at(v, &rest, &[0.0; crate::actuators::MAX_ACTUATORS])
+    }
+
+    /// Linearises the vehicle about any state under these commands: in motion, quadratic
+    /// damping, drag and fin lift, zero at rest, count too (a blow-up's diagnosis looks at
+    /// the last finite state this way).
+    pub fn at(v: &Vehicle, state: &SimState, commands: &PerActuator) -> Result<Self, String> {
+        let mut modes = Vec::new();
+        let voltage = v.voltage(commands);
+        let targets = v.actuator_targets(commands, voltage);
+        let rest = state;
 
         match &v.dynamics {
             Dynamics::Marine(_) => {
-                let a = body_jacobian(v, &rest, &targets, voltage)?;
+                let a = body_jacobian(v, rest, commands, &targets, voltage)?;
                 modes.extend(body_modes(&a)?);
                 for (i, act) in v.actuators.iter().enumerate() {
                     if act.is_instant() {
@@ -140,9 +150,9 @@ impl Stability {
                     }
                     // Each actuator's state moves towards its own target only: its rows of
                     // the Jacobian are diagonal, so its eigenvalue is d(rate)/d(state).
-                    let e = 1e-6 * targets[i].abs().max(1.0);
-                    let d = (act.state_rate(targets[i] + e, targets[i])
-                        - act.state_rate(targets[i] - e, targets[i]))
+                    let x = rest.actuators[i];
+                    let e = 1e-6 * x.abs().max(1.0);
+                    let d = (act.state_rate(x + e, targets[i]) - act.state_rate(x - e, targets[i]))
                         / (2.0 * e);
                     modes.push(mode(
                         Complex::new(d, 0.0),
@@ -158,9 +168,10 @@ impl Stability {
                     let rate = |x: f64| {
                         let mut j = rest.joints;
                         j[k] = x;
-                        robot.joint_rates(&zero, &j)[k]
+                        robot.joint_rates(commands, &j)[k]
                     };
-                    let d = (rate(e) - rate(-e)) / (2.0 * e);
+                    let x = rest.joints[k];
+                    let d = (rate(x + e) - rate(x - e)) / (2.0 * e);
                     let label = if k < nw {
                         format!("wheel {} lag", k + 1)
                     } else {
@@ -264,8 +275,10 @@ pub fn seconds(t: f64) -> String {
         format!("{t:.3} s")
     } else if t >= 1e-3 {
         format!("{:.3} ms", t * 1e3)
-    } else {
+    } else if t >= 1e-6 {
         format!("{:.3} µs", t * 1e6)
+    } else {
+        format!("{t:.3e} s")
     }
 }
 
@@ -288,13 +301,13 @@ fn mode(eigenvalue: Complex<f64>, label: String, body: bool) -> Result<Mode, Str
 fn body_jacobian(
     v: &Vehicle,
     rest: &SimState,
-    targets: &[f64; crate::actuators::MAX_ACTUATORS],
+    commands: &PerActuator,
+    targets: &PerActuator,
     voltage: f64,
 ) -> Result<DMatrix<f64>, String> {
-    let zero = [0.0; crate::actuators::MAX_ACTUATORS];
     let external = nalgebra::Vector6::zeros();
     let f = |s: &SimState| -> DVector<f64> {
-        let (d, _) = v.derivative(s, &zero, targets, &external, voltage);
+        let (d, _) = v.derivative(s, commands, targets, &external, voltage);
         let b = &d.body;
         let w = &s.body.rates_body;
         DVector::from_column_slice(&[
@@ -336,6 +349,15 @@ fn body_jacobian(
         };
         let col = (f(&perturbed(j, e)) - f(&perturbed(j, -e))) / (2.0 * e);
         a.set_column(j, &col);
+    }
+    // δθ̇ = ω − ω₀ × δθ for a body-axis perturbation: the rows above gave the ω part; the
+    // turning of the perturbation with the body is a rotation at |ω₀| (zero at rest).
+    let w0 = rest.body.rates_body;
+    let skew = nalgebra::Matrix3::new(0.0, -w0.z, w0.y, w0.z, 0.0, -w0.x, -w0.y, w0.x, 0.0);
+    for r in 0..3 {
+        for c in 0..3 {
+            a[(3 + r, 3 + c)] = -skew[(r, c)];
+        }
     }
     if a.iter().all(|x| x.is_finite()) {
         Ok(a)

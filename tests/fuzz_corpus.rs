@@ -2,8 +2,9 @@
 //! fuzzer found, minimised) replayed through the same harness the fuzz target runs
 //! (src/fuzz_harness.rs), so that `cargo test` exercises them without the fuzzer. A file
 //! named `seed-*` is real input and must be accepted; `garbage-*` must be refused or counted
-//! as malformed; `crash-*` (a fixed crash) only has to pass without a panic, plus what its
-//! regression test in the same file says.
+//! as malformed; `crash-*` (a fixed crash or hang) only has to pass without a panic, plus
+//! what its regression test in the same file says; `blowup-*` (a vehicle the fuzzer made that
+//! loads and then blows up numerically) must be stopped by the blow-up guard.
 
 use marine_sitl::fuzz_harness::{
     ardupilot_packets, mavlink_input, vehicle_file, ArduPilotOutcome, VehicleOutcome,
@@ -119,6 +120,9 @@ fn vehicle_file_corpus_replays() {
                 "{name}: garbage was accepted: {out:?}"
             );
         }
+        if name.starts_with("blowup-") {
+            assert_eq!(out, VehicleOutcome::Built { blew_up: true }, "{name}");
+        }
     }
 }
 
@@ -207,4 +211,53 @@ fn a_cross_flow_integral_of_a_hundred_million_strips_is_refused() {
         ),
         other => panic!("{other:?}"),
     }
+}
+
+/// The blow-up message for a vehicle of the corpus, simulated as the harness does.
+fn blow_up_message(file: &str) -> String {
+    use marine_sitl::config::{build_vehicle, parse_vehicle_str};
+    let path = marine_sitl::fuzz_harness::vehicle_path();
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fuzz/corpus/vehicle_file")
+            .join(file),
+    )
+    .unwrap();
+    let vehicle = build_vehicle(&parse_vehicle_str(&text, &path).unwrap(), &path).unwrap();
+    let mut sim = marine_sitl::Simulation::new(vehicle, 10_000);
+    for i in 0..sim.vehicle.actuators.len() {
+        sim.set_command(i, if i % 2 == 0 { 0.7 } else { -0.4 });
+    }
+    for _ in 0..100 {
+        sim.step();
+    }
+    sim.blow_up().expect("it blows up").to_string()
+}
+
+/// Found by the vehicle-file fuzzer: vehicles that are stable at rest but not in motion, or
+/// that turn too far in one step, were told "within the limit at rest … try a smaller --dt".
+/// The diagnosis now linearises the last finite state too, and names the rotation per step.
+#[test]
+fn blow_ups_the_fuzzer_found_get_their_own_cause() {
+    // The rudder 6.6 m aft: its lift under way makes yaw stiff (zero at rest).
+    let m = blow_up_message("blowup-asv-rudder-far-aft.toml");
+    assert!(
+        m.contains("within the limit at rest, but not in motion")
+            && m.contains("the stiffest mode is yaw")
+            && m.contains("use --dt 0.0013 or less"),
+        "{m}"
+    );
+    // 5 m wheels: 135 rad/s, 1.35 rad per 10 ms step.
+    let m = blow_up_message("blowup-rover-giant-wheels.toml");
+    assert!(
+        m.contains("the body turned 1.35 rad in one step") && m.contains("use --dt 0.0037 or less"),
+        "{m}"
+    );
+    // Water 3e33 times too dense: no step of a microsecond or more holds its heave.
+    let m = blow_up_message("blowup-remus-dense-water.toml");
+    assert!(
+        m.contains("stiffest mode (heave") && m.contains("no --dt can hold it"),
+        "{m}"
+    );
+    assert!(!m.contains("inf m/s") && !m.contains("NaN"), "{m}");
 }
