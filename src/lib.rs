@@ -5,9 +5,12 @@
 //! `ARCHITECTURE.md` for the map of the modules and the rules between them.
 
 pub mod actuators;
+pub mod blow_up;
 pub mod cli;
 pub mod config;
 pub mod faults;
+#[doc(hidden)]
+pub mod fuzz_harness;
 pub mod link;
 pub mod math;
 pub mod output;
@@ -16,6 +19,7 @@ pub mod scenario;
 pub mod sea;
 pub mod sensors;
 pub mod sim;
+pub mod stability;
 pub mod start;
 pub mod vehicle;
 pub mod view;

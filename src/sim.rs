@@ -2,9 +2,10 @@
 //! driven by. Clock policy (lockstep, real time, as fast as possible) belongs to the callers.
 
 use crate::actuators::{ActuatorKind, PerActuator, MAX_ACTUATORS};
+use crate::blow_up::{check_state, BlowUp};
 use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
-use crate::physics::integrator::rk4_step;
+use crate::physics::integrator::{rk4_step_raw, Integrable};
 use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::vehicle::{Drive, Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -58,6 +59,9 @@ pub struct Simulation {
     pub charge_used_ah: f64,
     /// Faults on the timeline (none unless set): updated at the start of every step.
     faults: FaultPlan,
+    /// Set when a step produced a state that is not finite or is exploding: the simulation
+    /// then holds its last sane state and refuses to step until it is reset.
+    blow_up: Option<Box<BlowUp>>,
 }
 
 impl Simulation {
@@ -76,6 +80,7 @@ impl Simulation {
             local_sea: LocalSea::default(),
             charge_used_ah: 0.0,
             faults: FaultPlan::default(),
+            blow_up: None,
         };
         sim.settle_instant_actuators();
         sim
@@ -110,10 +115,11 @@ impl Simulation {
     }
 
     /// Back to the initial state at time 0, commands zero, the battery full, the faults'
-    /// timeline from its start, the sea from its start.
+    /// timeline from its start, the sea from its start; a blow-up is forgotten.
     pub fn reset(&mut self) {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
+        self.blow_up = None;
         if let Some(sea) = self.sea.as_mut() {
             sea.reset();
             self.update_sea(0, 0.0);
@@ -180,6 +186,12 @@ impl Simulation {
         }
     }
 
+    /// Why the simulation stopped, if a step blew up (see [`BlowUp`]): from then on `step`
+    /// and `advance` do nothing and the state is the last finite one.
+    pub fn blow_up(&self) -> Option<&BlowUp> {
+        self.blow_up.as_deref()
+    }
+
     pub fn commands(&self) -> &PerActuator {
         &self.commands
     }
@@ -232,35 +244,57 @@ impl Simulation {
         self.local_sea = local;
     }
 
-    fn integrate(&mut self, t_us: u64, h: f64) {
+    /// One RK4 step from `t_us`; false (and the state kept) if it blew up.
+    fn integrate(&mut self, t_us: u64, h: f64) -> bool {
         self.update_sea(t_us, h);
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
-        self.state = rk4_step(&self.state, h, |s| {
+        let mut next = rk4_step_raw(&self.state, h, |s| {
             vehicle.derivative(s, &drive, external).0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
-            robot.clamp_joints(&mut self.state.joints);
-            let twist = robot.twist(&self.state.joints);
-            self.state.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
-            self.state.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
+            robot.clamp_joints(&mut next.joints);
+            let twist = robot.twist(&next.joints);
+            next.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
+            next.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
         }
+        // Before renormalising, which would turn a NaN quaternion into the identity.
+        if let Some(finding) = check_state(&next) {
+            self.blow_up = Some(Box::new(BlowUp::new(
+                &self.vehicle,
+                &self.commands,
+                self.steps + 1,
+                t_us,
+                h,
+                finding,
+                self.state,
+            )));
+            return false;
+        }
+        next.after_step();
+        self.state = next;
         self.charge_used_ah += drive.current * h / 3600.0;
         self.steps += 1;
+        true
     }
 
-    /// One physics step of `dt_us`.
+    /// One physics step of `dt_us` (nothing once the simulation has blown up).
     pub fn step(&mut self) {
-        self.integrate(self.time_us, self.dt_us as f64 * 1e-6);
-        self.time_us += self.dt_us;
-        self.update_faults(self.time_us);
+        if self.blow_up.is_some() {
+            return;
+        }
+        if self.integrate(self.time_us, self.dt_us as f64 * 1e-6) {
+            self.time_us += self.dt_us;
+            self.update_faults(self.time_us);
+        }
     }
 
     /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`. Faults
-    /// are updated at each sub-step's start, to the whole µs.
+    /// are updated at each sub-step's start, to the whole µs; after a blow-up, the time stays
+    /// at the last finite state.
     pub fn advance(&mut self, duration_us: u64) {
-        if duration_us == 0 {
+        if duration_us == 0 || self.blow_up.is_some() {
             return;
         }
         let n = duration_us.div_ceil(self.dt_us);
@@ -268,7 +302,10 @@ impl Simulation {
         let t0 = self.time_us;
         for i in 1..=n {
             let start = (u128::from(i - 1) * u128::from(duration_us) / u128::from(n)) as u64;
-            self.integrate(t0 + start, h);
+            if !self.integrate(t0 + start, h) {
+                self.time_us = t0 + start;
+                return;
+            }
             let elapsed = (u128::from(i) * u128::from(duration_us) / u128::from(n)) as u64;
             self.update_faults(t0 + elapsed);
         }
@@ -282,7 +319,12 @@ impl Simulation {
             .derivative(&self.state, &self.drive(), &self.external_wrench);
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
-        let acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);
+        let mut acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);
+        if self.blow_up.is_some() && !acceleration_body.iter().all(|a| a.is_finite()) {
+            // Held at the last finite state, which may be on the edge of overflowing: what the
+            // links send stays finite.
+            acceleration_body = Vector3::zeros();
+        }
         let gravity_body = r.transpose() * Vector3::new(0.0, 0.0, self.vehicle.environment.gravity);
         Kinematics {
             time_us: self.time_us,
