@@ -319,3 +319,71 @@ fn servo_ranges_that_disagree_with_the_map_are_named_once() {
         assert!(link.notice.is_none(), "frame {frame}: {:?}", link.notice);
     }
 }
+
+#[test]
+fn without_ardupilot_the_lockstep_waits_and_says_so_after_two_seconds() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+        .args([
+            "run",
+            "params/vehicles/bluerov2.toml",
+            "--port",
+            "0",
+            "--exit-after",
+            "20",
+        ])
+        .current_dir(repo())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        // Events end in newlines; the status line's carriage returns split it further.
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            for part in line.split('\r') {
+                let _ = tx.send(part.to_string());
+            }
+        }
+    });
+    let first = rx.recv_timeout(std::time::Duration::from_secs(10)).unwrap();
+    let addr: std::net::SocketAddr = first
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let ap = FakeArduPilot::new(addr);
+    let wait_for = |what: &str, within: std::time::Duration| -> Option<String> {
+        let until = std::time::Instant::now() + within;
+        while let Some(left) = until.checked_duration_since(std::time::Instant::now()) {
+            match rx.recv_timeout(left) {
+                Ok(l) if l.contains(what) => return Some(l),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
+    };
+    let mut frame = 0;
+    for _ in 0..50 {
+        ap.exchange(400, frame, &[1500; 6]);
+        frame += 1;
+    }
+    // Nothing for 1.5 s: not yet.
+    assert!(wait_for(
+        "waiting for ArduPilot",
+        std::time::Duration::from_millis(1500)
+    )
+    .is_none());
+    let waiting = wait_for("waiting for ArduPilot", std::time::Duration::from_secs(3))
+        .expect("a waiting message after 2 s");
+    // Held still at the last frame's time: 49 steps of 2.5 ms after the first frame.
+    assert!(waiting.contains("t = 0.12"), "{waiting}");
+    for _ in 0..10 {
+        ap.exchange(400, frame, &[1500; 6]);
+        frame += 1;
+    }
+    assert!(wait_for("ArduPilot is back", std::time::Duration::from_secs(3)).is_some());
+    child.kill().unwrap();
+    child.wait().unwrap();
+}

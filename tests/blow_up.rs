@@ -333,6 +333,7 @@ fn the_free_running_mavlink_link_does_not_flood_after_a_blow_up() {
             let clock = ClockOptions {
                 speedup: Some(1.0),
                 lockstep_timeout: Duration::from_millis(10),
+                ..ClockOptions::default()
             };
             serve(
                 &mut transport,

@@ -789,6 +789,7 @@ fn hil_lockstep_goes_on_through_dropped_sensor_sets() {
             let clock = ClockOptions {
                 speedup: None,
                 lockstep_timeout: Duration::from_millis(5),
+                ..ClockOptions::default()
             };
             serve(
                 &mut transport,

@@ -202,6 +202,7 @@ fn no_noise_lockstep() -> ClockOptions {
     ClockOptions {
         speedup: None,
         lockstep_timeout: Duration::from_millis(500),
+        ..ClockOptions::default()
     }
 }
 
@@ -372,6 +373,7 @@ fn lockstep_never_deadlocks_when_px4_goes_quiet() {
     let clock = ClockOptions {
         speedup: None,
         lockstep_timeout: Duration::from_millis(10),
+        ..ClockOptions::default()
     };
     let run = start(
         "bluerov2_heavy.toml",
@@ -576,6 +578,7 @@ fn a_script_drives_a_vehicle_with_servo_output_raw_over_udp() {
     let clock = ClockOptions {
         speedup: Some(20.0),
         lockstep_timeout: Duration::from_millis(10),
+        ..ClockOptions::default()
     };
     let run = start(
         "bluerov2.toml",
@@ -787,5 +790,93 @@ fn the_pymavlink_script_drives_the_binary() {
     assert!(
         stdout.contains("p="),
         "depth (SCALED_PRESSURE2) printed: {stdout}"
+    );
+}
+
+#[test]
+fn an_autopilot_that_falls_silent_leaves_neutral_actuators_until_it_is_back() {
+    // Free-running at 4× real time, a script drives forward, then stops sending for a second
+    // (it crashed): after the 0.3 s timeout every actuator is at 0 while time goes on; when
+    // it sends again, it drives again.
+    let clock = ClockOptions {
+        speedup: Some(4.0),
+        autopilot_timeout: Duration::from_millis(300),
+        ..ClockOptions::default()
+    };
+    let run = start(
+        "bluerov2.toml",
+        LinkSpec::UdpIn("127.0.0.1:0".into()),
+        Some(3.0),
+        None,
+        clock,
+    );
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = run.addr.unwrap();
+    let forward = MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+        servo1_raw: 1380,
+        servo2_raw: 1380,
+        servo3_raw: 1620,
+        servo4_raw: 1620,
+        servo5_raw: 1500,
+        servo6_raw: 1500,
+        ..Default::default()
+    });
+    let send_for = |ms: u64, seq: &mut u8| {
+        let until = Instant::now() + Duration::from_millis(ms);
+        while Instant::now() < until {
+            let mut frame = Vec::new();
+            mavlink::write_versioned_msg(&mut frame, MavlinkVersion::V2, header(*seq), &forward)
+                .unwrap();
+            *seq = seq.wrapping_add(1);
+            sock.send_to(&frame, to).unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    let mut seq = 0;
+    send_for(500, &mut seq);
+    std::thread::sleep(Duration::from_millis(1000));
+    let (sim, stats) = run.finish();
+    assert_eq!(stats.autopilot_timeouts, 1);
+    assert!(
+        sim.commands().iter().all(|c| *c == 0.0),
+        "neutral: {:?}",
+        &sim.commands()[..6]
+    );
+    // 1.5 s of wall time at 4×: time went on through the silence.
+    assert!(sim.time_us > 4_000_000, "{} µs", sim.time_us);
+
+    // Back again: the same script drives once more.
+    let run = start(
+        "bluerov2.toml",
+        LinkSpec::UdpIn("127.0.0.1:0".into()),
+        Some(3.0),
+        None,
+        clock,
+    );
+    let to2 = run.addr.unwrap();
+    let mut seq = 0;
+    let until = Instant::now() + Duration::from_millis(1400);
+    let mut phase = 0;
+    while Instant::now() < until {
+        // Send 0–300 ms, silent 300–900 ms, send 900–1400 ms.
+        let t = 1400 - until.duration_since(Instant::now()).as_millis() as u64;
+        phase = if (300..900).contains(&t) { 0 } else { 1 };
+        if phase == 1 {
+            let mut frame = Vec::new();
+            mavlink::write_versioned_msg(&mut frame, MavlinkVersion::V2, header(seq), &forward)
+                .unwrap();
+            seq = seq.wrapping_add(1);
+            sock.send_to(&frame, to2).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(phase, 1);
+    let (sim, stats) = run.finish();
+    assert_eq!(stats.autopilot_timeouts, 1);
+    // 1380 µs on a 1100–1500–1900 map.
+    assert!(
+        (sim.commands()[0] + 0.3).abs() < 1e-9,
+        "driving again: {:?}",
+        &sim.commands()[..6]
     );
 }

@@ -68,6 +68,11 @@ pub struct RunArgs {
     /// MAVLink: run in real time × X instead of lockstep.
     #[arg(long)]
     pub speedup: Option<f64>,
+    /// MAVLink: wall time without an actuator message (s) after which the actuators go
+    /// neutral (thrusters 0, fins centred, wheels stopped), until messages come back. The
+    /// ArduPilot JSON link is always lockstep: without ArduPilot the simulation waits.
+    #[arg(long, default_value_t = 0.5, value_name = "S")]
+    pub autopilot_timeout: f64,
     /// MAVLink: longest wait for an actuator reply in lockstep (ms).
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_timeout_ms: f64,
@@ -347,6 +352,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let mut reported_errors = 0;
     let mut peer = None;
+    // Lockstep: without ArduPilot's frames the simulation waits; after 2 s of that, say so.
+    let mut last_frame: Option<Instant> = None;
+    let mut said_waiting = false;
     while args
         .exit_after
         .is_none_or(|limit| started.elapsed().as_secs_f64() < limit)
@@ -383,8 +391,22 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             reported_errors = stats.malformed;
         }
         if kind.is_some() {
+            if said_waiting {
+                said_waiting = false;
+                out.status.event("ArduPilot is back: lockstep again");
+            }
+            last_frame = Some(Instant::now());
             out.after_step(&sim)?;
         } else {
+            if let Some(at) = last_frame {
+                if !said_waiting && at.elapsed() > Duration::from_secs(2) {
+                    said_waiting = true;
+                    out.status.event(&format!(
+                        "waiting for ArduPilot: no servo packet for 2 s at t = {:.3} s (lockstep: the vehicle holds still until it comes back)",
+                        sim.time_us as f64 * 1e-6
+                    ));
+                }
+            }
             out.tick(&sim);
         }
         if let Some(c) = companion.as_mut() {

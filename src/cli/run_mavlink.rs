@@ -32,6 +32,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let clock = ClockOptions {
         speedup: args.speedup,
         lockstep_timeout: Duration::from_secs_f64(args.lockstep_timeout_ms.max(0.1) * 1e-3),
+        autopilot_timeout: Duration::from_secs_f64(args.autopilot_timeout.max(0.0)),
     };
 
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -95,6 +96,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                         }
                     }
                     LinkEvent::Idle => out.tick(sim),
+                    LinkEvent::AutopilotSilent => out.status.event(&format!(
+                        "no actuator message for {:.1} s: actuators neutral until the autopilot is back",
+                        args.autopilot_timeout
+                    )),
+                    LinkEvent::AutopilotBack => {
+                        out.status.event("actuator messages again: the autopilot drives")
+                    }
                 }
                 if let (Some(tap), Some(tlog)) = (session.tap.as_mut(), out.tlog.as_mut()) {
                     tlog.received(AUTOPILOT_STREAM, &tap.received);

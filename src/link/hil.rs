@@ -41,6 +41,9 @@ pub struct HilStats {
     pub lockstep_timeouts: u64,
     /// Sensor sets (one step's messages) lost to a `link:drop` fault.
     pub sensor_sets_dropped: u64,
+    /// Times the autopilot fell silent for longer than the autopilot timeout, with the
+    /// actuators then set neutral.
+    pub autopilot_timeouts: u64,
     pub last_error: Option<String>,
     pub peer_system: Option<u32>,
 }

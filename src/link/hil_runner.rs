@@ -21,6 +21,10 @@ pub struct ClockOptions {
     pub speedup: Option<f64>,
     /// Longest wait for an actuator reply in lockstep.
     pub lockstep_timeout: Duration,
+    /// Wall time without an actuator message after which the actuators go neutral
+    /// (thrusters 0, fins centred, wheels stopped): an autopilot that crashed must not leave
+    /// the vehicle driving on its last command.
+    pub autopilot_timeout: Duration,
 }
 
 impl Default for ClockOptions {
@@ -28,6 +32,7 @@ impl Default for ClockOptions {
         Self {
             speedup: None,
             lockstep_timeout: Duration::from_millis(10),
+            autopilot_timeout: Duration::from_millis(500),
         }
     }
 }
@@ -41,6 +46,10 @@ pub enum LinkEvent {
     Step,
     /// Nothing happened for 100 ms (no peer yet): time for the observer's own work.
     Idle,
+    /// No actuator message for the autopilot timeout: the actuators were set neutral.
+    AutopilotSilent,
+    /// Actuator messages again after a silence.
+    AutopilotBack,
 }
 
 /// Serves the peer on `transport` until `stop` is set.
@@ -55,6 +64,9 @@ pub async fn serve(
     let mut buf = vec![0u8; 4096];
     // Wall-clock anchor of real-time pacing: (instant, simulation time then).
     let mut anchor: Option<(Instant, u64)> = None;
+    // When the last actuator message came, and whether the actuators were set neutral since.
+    let mut last_actuators = Instant::now();
+    let mut silent = false;
     while !stop.load(Ordering::Relaxed) {
         if !transport.has_peer() {
             let deadline = Instant::now() + Duration::from_millis(100);
@@ -106,6 +118,13 @@ pub async fn serve(
                         observe(&LinkEvent::Connected(p), sim, session);
                     }
                     let actuators = session.receive(&buf[..len], sim);
+                    if actuators > 0 {
+                        last_actuators = Instant::now();
+                        if silent {
+                            silent = false;
+                            observe(&LinkEvent::AutopilotBack, sim, session);
+                        }
+                    }
                     if lockstep && actuators > 0 {
                         break;
                     }
@@ -121,6 +140,16 @@ pub async fn serve(
                     break;
                 }
             }
+        }
+        // Time goes on without the autopilot (free-run, real time, and lockstep's bounded
+        // wait alike): after its timeout, neutral actuators rather than its last command.
+        if session.got_actuators && !silent && last_actuators.elapsed() > clock.autopilot_timeout {
+            silent = true;
+            for i in 0..sim.vehicle.actuators.len() {
+                sim.set_command(i, 0.0);
+            }
+            session.stats.autopilot_timeouts += 1;
+            observe(&LinkEvent::AutopilotSilent, sim, session);
         }
         if transport.has_peer() {
             sim.advance(SENSOR_STEP_US);
