@@ -14,9 +14,11 @@
 //! Its streams run on the wall clock (about 10 Hz whatever the speed-up: a ground station
 //! draws at its own pace), stamped with the simulation's time.
 
+use super::hil::cm_s;
 use super::mavlink_codec::{MavDecoder, MavEncoder};
 use crate::config::schema::VehicleKind;
 use crate::math::LocalFrame;
+use crate::sensors::Every;
 use crate::sim::Simulation;
 use crate::vehicle::ChannelMap;
 use mavlink::dialects::ardupilotmega::*;
@@ -54,8 +56,9 @@ pub struct GcsView {
     system_id: u8,
     frame: LocalFrame,
     mav_type: MavType,
-    next_stream_us: u64,
-    next_heartbeat_us: u64,
+    /// On the wall clock (µs since the view started), not the simulation's.
+    stream: Every,
+    heartbeat: Every,
     /// Answers to requests, sent with the next [`GcsView::emit`].
     replies: Vec<u8>,
     pub stats: GcsStats,
@@ -74,8 +77,8 @@ impl GcsView {
             system_id,
             frame: LocalFrame::new(sim.vehicle.home),
             mav_type,
-            next_stream_us: 0,
-            next_heartbeat_us: 0,
+            stream: Every::new(STREAM_PERIOD_US),
+            heartbeat: Every::new(HEARTBEAT_PERIOD_US),
             replies: Vec::with_capacity(1024),
             stats: GcsStats::default(),
         }
@@ -90,11 +93,11 @@ impl GcsView {
     /// the simulation's state now.
     pub fn emit(&mut self, sim: &Simulation, wall_us: u64, out: &mut Vec<u8>) {
         out.append(&mut self.replies);
-        if due(&mut self.next_heartbeat_us, HEARTBEAT_PERIOD_US, wall_us) {
+        if self.heartbeat.due(wall_us) {
             let msg = self.heartbeat();
             self.encode(&msg, out);
         }
-        if due(&mut self.next_stream_us, STREAM_PERIOD_US, wall_us) {
+        if self.stream.due(wall_us) {
             for msg in self.streams(sim) {
                 self.encode(&msg, out);
             }
@@ -312,23 +315,6 @@ impl GcsView {
             param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
         })
     }
-}
-
-/// Due at `next`: then one period later, keeping the phase (a caller that looks every 50 ms
-/// still gets 10 Hz on average), or a period from now after a stall.
-fn due(next: &mut u64, period: u64, now: u64) -> bool {
-    if now < *next {
-        return false;
-    }
-    *next += period;
-    if *next <= now {
-        *next = now + period;
-    }
-    true
-}
-
-fn cm_s(v: f64) -> i16 {
-    (v * 100.0).round().clamp(-32767.0, 32767.0) as i16
 }
 
 fn param_name(bytes: &[u8]) -> String {

@@ -479,7 +479,8 @@ impl HilSession {
     }
 }
 
-fn cm_s(v: f64) -> i16 {
+/// A speed in the cm/s of MAVLink's integer fields, saturated.
+pub(crate) fn cm_s(v: f64) -> i16 {
     (v * 100.0).round().clamp(-32767.0, 32767.0) as i16
 }
 

@@ -12,8 +12,14 @@
 pub mod processes;
 pub mod waves;
 
+use crate::physics::Environment;
 use nalgebra::Vector3;
 use processes::GaussMarkov;
+
+/// A horizontal velocity of `speed` toward `deg` (0 north, 90 east).
+fn toward(speed: f64, deg: f64) -> Vector3<f64> {
+    Environment::current_toward(speed, deg)
+}
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use waves::{Seaway, SeawaySpec, Surface};
@@ -404,12 +410,6 @@ fn waterplane_surface(
         slope_north: along * c - across * s,
         slope_east: along * s + across * c,
     }
-}
-
-/// A horizontal velocity of `speed` toward `deg` (0 north, 90 east).
-pub fn toward(speed: f64, deg: f64) -> Vector3<f64> {
-    let r = deg.to_radians();
-    Vector3::new(speed * r.cos(), speed * r.sin(), 0.0)
 }
 
 fn layer_velocity(layers: &[CurrentLayer], d: f64) -> Vector3<f64> {
