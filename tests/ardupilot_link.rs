@@ -261,10 +261,7 @@ fn the_run_command_serves_ardupilot_end_to_end() {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
-    let addr: SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let ap = FakeArduPilot::new(addr);
     for f in 0..=400 {
         ap.exchange(400, f, &[1380, 1380, 1620, 1620, 1500, 1500]);
@@ -348,10 +345,7 @@ fn without_ardupilot_the_lockstep_waits_and_says_so_after_two_seconds() {
         }
     });
     let first = rx.recv_timeout(std::time::Duration::from_secs(10)).unwrap();
-    let addr: std::net::SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let ap = FakeArduPilot::new(addr);
     let wait_for = |what: &str, within: std::time::Duration| -> Option<String> {
         let until = std::time::Instant::now() + within;

@@ -248,7 +248,6 @@ fn the_mavlink_link_sends_no_nan_after_a_blow_up() {
 #[test]
 fn the_run_command_reports_a_blow_up_once_and_keeps_serving() {
     use std::io::{BufRead, BufReader};
-    use std::net::SocketAddr;
     use std::process::Stdio;
     let mut child = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
         .args([
@@ -267,10 +266,7 @@ fn the_run_command_reports_a_blow_up_once_and_keeps_serving() {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
-    let addr: SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let ap = FakeArduPilot::new(addr);
     for f in 0..300 {
         let reply = ap.exchange(100, f, &[1900]);

@@ -737,10 +737,7 @@ fn run_tells_when_each_fault_starts_and_ends() {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
-    let addr: SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let ap = FakeArduPilot::new(addr);
     for f in 0..=600 {
         ap.exchange(400, f, &[1380, 1380, 1620, 1620, 1500, 1500]);

@@ -14,7 +14,7 @@ use marine_sitl::Simulation;
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, Message};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use std::net::{SocketAddr, TcpListener};
+use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
 /// 2026-12-12 00:00 UTC, for GPS time.
@@ -559,10 +559,7 @@ fn the_side_channel_reaches_ardupilot_over_tcp_and_survives_its_restart() {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
-    let addr: SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let side = lines.next().unwrap().unwrap();
     assert!(
         side.contains("side channel") && side.contains(&serial_port.to_string()),
@@ -656,15 +653,9 @@ fn the_side_channel_also_speaks_udp() {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let first = lines.next().unwrap().unwrap();
-    let addr: SocketAddr = first
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let addr = address_in(&first);
     let side = lines.next().unwrap().unwrap();
-    let side_addr: SocketAddr = side
-        .split_whitespace()
-        .find_map(|w| w.trim_end_matches(',').parse().ok())
-        .unwrap_or_else(|| panic!("no address in {side:?}"));
+    let side_addr = address_in(&side);
     let ap = FakeArduPilot::new(addr);
     let serial = UdpSocket::bind("127.0.0.1:0").unwrap();
     serial.set_nonblocking(true).unwrap();

@@ -262,3 +262,11 @@ impl Drop for Server {
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
     }
 }
+
+/// The first socket address in a line the simulator printed (`… waiting for ArduPilot on
+/// 127.0.0.1:9002 (…`, `… udp on 127.0.0.1:40211, …`): how tests find a port 0 it bound.
+pub fn address_in(line: &str) -> std::net::SocketAddr {
+    line.split_whitespace()
+        .find_map(|w| w.trim_end_matches([',', ')']).parse().ok())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+}
