@@ -301,10 +301,8 @@ fn the_catalogue_is_within_its_limits_at_the_default_step() {
 
 #[test]
 fn the_free_running_mavlink_link_does_not_flood_after_a_blow_up() {
-    use marine_sitl::link::hil_runner::{serve, ClockOptions};
-    use marine_sitl::link::transport::{LinkSpec, Transport};
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::{mpsc, Arc};
+    use marine_sitl::link::hil_runner::ClockOptions;
+    use marine_sitl::link::transport::LinkSpec;
     use std::time::{Duration, Instant};
 
     // Real time, 4 ms sensor steps on a body stable only up to 2.8 ms: it blows up within
@@ -313,38 +311,14 @@ fn the_free_running_mavlink_link_does_not_flood_after_a_blow_up() {
     let mut sim = Simulation::new(vehicle, 6_000);
     sim.external_wrench[3] = 0.01;
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
-    let mut session = HilSession::new(sensors, sim.vehicle.kind, 0);
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let (tx, rx) = mpsc::channel();
-    let handle = std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        rt.block_on(async {
-            let spec = LinkSpec::UdpIn("127.0.0.1:0".into());
-            let mut transport = Transport::open(&spec).await.unwrap();
-            tx.send(transport.local_addr().unwrap()).unwrap();
-            let clock = ClockOptions {
-                speedup: Some(1.0),
-                lockstep_timeout: Duration::from_millis(10),
-                ..ClockOptions::default()
-            };
-            serve(
-                &mut transport,
-                &mut sim,
-                &mut session,
-                clock,
-                &flag,
-                |_, _, _| {},
-            )
-            .await
-            .unwrap();
-        });
-        sim
-    });
-    let to = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+    let session = HilSession::new(sensors, sim.vehicle.kind, 0);
+    let clock = ClockOptions {
+        speedup: Some(1.0),
+        lockstep_timeout: Duration::from_millis(10),
+        ..ClockOptions::default()
+    };
+    let run = HilRun::start(sim, session, LinkSpec::UdpIn("127.0.0.1:0".into()), clock);
+    let to = run.addr.unwrap();
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_read_timeout(Some(Duration::from_millis(20)))
         .unwrap();
@@ -372,8 +346,7 @@ fn the_free_running_mavlink_link_does_not_flood_after_a_blow_up() {
             }
         }
     }
-    stop.store(true, Ordering::Relaxed);
-    let sim = handle.join().unwrap();
+    let (sim, _) = run.finish();
     assert!(sim.blow_up().is_some(), "it blew up");
     // The last half second: the frozen state at the sensor rate (250 Hz), not a flood.
     assert!(

@@ -761,47 +761,21 @@ fn run_tells_when_each_fault_starts_and_ends() {
 
 #[test]
 fn hil_lockstep_goes_on_through_dropped_sensor_sets() {
-    use marine_sitl::link::hil_runner::{serve, ClockOptions};
-    use marine_sitl::link::transport::{LinkSpec, Transport};
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::{mpsc, Arc};
+    use marine_sitl::link::hil_runner::ClockOptions;
+    use marine_sitl::link::transport::LinkSpec;
     use std::time::{Duration, Instant};
 
     let mut sim = Simulation::new(load("asv_twin.toml"), 1000);
     sim.set_faults(plan(&sim, &["link:drop=0.5@0"]));
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, None).unwrap();
-    let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let (tx, rx) = mpsc::channel();
-    let runner = std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        rt.block_on(async {
-            let spec = LinkSpec::UdpIn("127.0.0.1:0".into());
-            let mut transport = Transport::open(&spec).await.unwrap();
-            tx.send(transport.local_addr().unwrap()).unwrap();
-            let clock = ClockOptions {
-                speedup: None,
-                lockstep_timeout: Duration::from_millis(5),
-                ..ClockOptions::default()
-            };
-            serve(
-                &mut transport,
-                &mut sim,
-                &mut session,
-                clock,
-                &flag,
-                |_, _, _| {},
-            )
-            .await
-            .unwrap();
-        });
-        (sim, session.stats)
-    });
-    let to = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+    let session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
+    let clock = ClockOptions {
+        speedup: None,
+        lockstep_timeout: Duration::from_millis(5),
+        ..ClockOptions::default()
+    };
+    let run = HilRun::start(sim, session, LinkSpec::UdpIn("127.0.0.1:0".into()), clock);
+    let to = run.addr.unwrap();
     // PX4's side: answer every HIL_SENSOR with lockstep actuator controls.
     let px4 = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     px4.set_read_timeout(Some(Duration::from_millis(50)))
@@ -836,8 +810,7 @@ fn hil_lockstep_goes_on_through_dropped_sensor_sets() {
             }
         }
     }
-    stop.store(true, Ordering::Relaxed);
-    let (sim, stats) = runner.join().unwrap();
+    let (sim, stats) = run.finish();
     assert!(
         stats.sensor_messages > 100,
         "the simulation kept stepping: {stats:?}"

@@ -4,38 +4,18 @@
 
 mod common;
 use common::*;
-use marine_sitl::link::hil::{HilSession, HilStats};
-use marine_sitl::link::hil_runner::{serve, ClockOptions};
-use marine_sitl::link::transport::{LinkSpec, Transport};
+use marine_sitl::link::hil::HilSession;
+use marine_sitl::link::hil_runner::ClockOptions;
+use marine_sitl::link::transport::LinkSpec;
 use marine_sitl::sensors::{MagneticModel, SensorSuite};
 use marine_sitl::Simulation;
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, MavlinkVersion};
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-struct Running {
-    addr: Option<SocketAddr>,
-    stop: Arc<AtomicBool>,
-    handle: Option<JoinHandle<(Simulation, HilStats)>>,
-}
-
-impl Running {
-    fn finish(mut self) -> (Simulation, HilStats) {
-        self.stop.store(true, Ordering::Relaxed);
-        self.handle.take().unwrap().join().unwrap()
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-    }
-}
+type Running = HilRun;
 
 /// Starts the HIL link for a catalogue vehicle in its own thread (a tokio current-thread
 /// runtime).
@@ -55,39 +35,10 @@ fn start_vehicle(
     noise_seed: Option<u64>,
     clock: ClockOptions,
 ) -> Running {
-    let mut sim = Simulation::new(vehicle, 1000);
+    let sim = Simulation::new(vehicle, 1000);
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, noise_seed).unwrap();
-    let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let (tx, rx) = mpsc::channel();
-    let handle = std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        rt.block_on(async {
-            let mut transport = Transport::open(&spec).await.unwrap();
-            tx.send(transport.local_addr()).unwrap();
-            serve(
-                &mut transport,
-                &mut sim,
-                &mut session,
-                clock,
-                &flag,
-                |_, _, _| {},
-            )
-            .await
-            .unwrap();
-        });
-        (sim, session.stats)
-    });
-    let addr = rx.recv_timeout(Duration::from_secs(5)).unwrap();
-    Running {
-        addr,
-        stop,
-        handle: Some(handle),
-    }
+    let session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
+    HilRun::start(sim, session, spec, clock)
 }
 
 fn header(seq: u8) -> MavHeader {

@@ -270,3 +270,67 @@ pub fn address_in(line: &str) -> std::net::SocketAddr {
         .find_map(|w| w.trim_end_matches([',', ')']).parse().ok())
         .unwrap_or_else(|| panic!("no address in {line:?}"))
 }
+
+/// A MAVLink HIL link served in its own thread (a tokio current-thread runtime), as `run
+/// --link mavlink:…` serves it, for tests that play the autopilot's side.
+pub struct HilRun {
+    /// Where it listens (None for a link that only sends).
+    pub addr: Option<SocketAddr>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    handle: Option<std::thread::JoinHandle<(Simulation, marine_sitl::link::hil::HilStats)>>,
+}
+
+impl HilRun {
+    pub fn start(
+        mut sim: Simulation,
+        mut session: marine_sitl::link::hil::HilSession,
+        spec: marine_sitl::link::transport::LinkSpec,
+        clock: marine_sitl::link::hil_runner::ClockOptions,
+    ) -> HilRun {
+        use std::sync::atomic::AtomicBool;
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let handle = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(async {
+                let mut transport = marine_sitl::link::transport::Transport::open(&spec)
+                    .await
+                    .unwrap();
+                tx.send(transport.local_addr()).unwrap();
+                marine_sitl::link::hil_runner::serve(
+                    &mut transport,
+                    &mut sim,
+                    &mut session,
+                    clock,
+                    &flag,
+                    |_, _, _| {},
+                )
+                .await
+                .unwrap();
+            });
+            (sim, session.stats)
+        });
+        let addr = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+        HilRun {
+            addr,
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    /// Stops the link and hands back the simulation and the link's counters.
+    pub fn finish(mut self) -> (Simulation, marine_sitl::link::hil::HilStats) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.handle.take().unwrap().join().unwrap()
+    }
+}
+
+impl Drop for HilRun {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
