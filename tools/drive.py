@@ -446,7 +446,7 @@ def drive(args, pattern, env, out_writer):
             send_outputs(link, pattern.kind, watch.sent, int(now() * 1e6))
             # One period on, or now if the loop fell behind: never a burst of stale ones.
             next_send = max(next_send + 1.0 / args.rate, wall - started)
-        receive(link, watch)
+        receive(link, watch, stop=lambda: now() >= end)
         if watch.state is not None and watch.sim_time() >= next_print:
             watch.print_line()
             next_print += 1.0
@@ -460,12 +460,16 @@ def drive(args, pattern, env, out_writer):
           f"vn={s['vn']:.3f} ve={s['ve']:.3f} vd={s['vd']:.3f} messages={watch.messages}", flush=True)
 
 
-def receive(link, watch):
-    """Takes every message waiting, after waiting a few ms for the first."""
+def receive(link, watch, stop):
+    """Takes every message waiting, after waiting a few ms for the first, until `stop()` says
+    the run is over: a loaded machine can leave a backlog of many vehicle seconds, and the
+    rows past the end must not be taken."""
     try:
         msg = link.recv_match(blocking=True, timeout=0.005)
         while msg is not None:
             watch.take(msg)
+            if stop():
+                return
             msg = link.recv_match(blocking=False)
     except ConnectionError as e:
         # udpout to a port nobody listens on: the kernel's "connection refused".
