@@ -178,15 +178,47 @@ fn actuator_errors_point_at_their_own_line_and_key() {
 
     let foreign = with_actuator(&format!("{thruster}\nhinge_axis = [0, 0, 1]"));
     let e = error_of(&foreign);
+    // A key of another kind says so, at its own line (and the message lists the keys the
+    // kind does take).
     assert!(
-        e.contains("actuators[0] (prop).hinge_axis: does not apply to a `propeller` actuator"),
+        e.contains("actuators[0] (prop), a `propeller` actuator")
+            && e.contains(&format!("line {}", line_of(&foreign, "hinge_axis")))
+            && e.contains(
+                "`hinge_axis` does not apply to a `propeller` actuator (only to a `fin` actuator)"
+            )
+            && e.contains("it takes `kind`, `name`, `position_m`"),
         "{e}"
     );
 
     let missing = with_actuator(&thruster.replace("shaft_speed_max = 100.0\n", ""));
     let e = error_of(&missing);
     assert!(
-        e.contains("actuators[0] (prop).shaft_speed_max: required for a `propeller` actuator"),
+        e.contains("actuators[0] (prop), a `propeller` actuator")
+            && e.contains(&format!("line {}", line_of(&missing, "[[actuators]]")))
+            && e.contains("missing field `shaft_speed_max`"),
+        "{e}"
+    );
+
+    // The keys every kind has are checked as strictly as the kind's own.
+    let misspelt = with_actuator(&thruster.replace("name =", "nmae ="));
+    let e = error_of(&misspelt);
+    assert!(
+        e.contains(&format!("line {}", line_of(&misspelt, "nmae")))
+            && e.contains("unknown field `nmae`, expected one of `kind`, `name`"),
+        "{e}"
+    );
+    let e = error_of(&with_actuator(
+        &thruster.replace("kind = \"propeller\"\n", ""),
+    ));
+    assert!(
+        e.contains("actuators[0] (prop)") && e.contains("missing field `kind`"),
+        "{e}"
+    );
+    let e = error_of(&with_actuator(
+        &thruster.replace("[-0.5, 0, 0]", "[-0.5, 0]"),
+    ));
+    assert!(
+        e.contains("invalid length 2, expected an array of length 3"),
         "{e}"
     );
 
@@ -202,7 +234,8 @@ fn actuator_errors_point_at_their_own_line_and_key() {
         &fin.replace("cl_alfa = 3.0", "file = \"x.csv\""),
     ));
     assert!(
-        e.contains("lift.file: does not apply to the `linear` lift model"),
+        e.contains("actuators[0] (rudder), a `fin` actuator")
+            && e.contains("`file` does not apply to the `linear` lift model"),
         "{e}"
     );
 
@@ -215,11 +248,11 @@ fn actuator_errors_point_at_their_own_line_and_key() {
             && e.contains("unknown variant `sideways`, expected `local_flow` or `deflection`"),
         "{e}"
     );
-    let e = error_of(&with_actuator(&format!(
-        "{thruster}\nincidence = \"deflection\""
-    )));
+    let prop_incidence = with_actuator(&format!("{thruster}\nincidence = \"deflection\""));
+    let e = error_of(&prop_incidence);
     assert!(
-        e.contains("actuators[0] (prop).incidence: does not apply to a `propeller` actuator"),
+        e.contains(&format!("line {}", line_of(&prop_incidence, "incidence")))
+            && e.contains("`incidence` does not apply to a `propeller` actuator"),
         "{e}"
     );
 }

@@ -5,6 +5,8 @@
 //! was expected; physical nonsense (negative mass, an inertia that is not positive definite)
 //! is rejected with the reason. Nothing here panics on a bad file.
 
+mod actuator_schema;
+mod by_kind;
 pub mod schema;
 mod shapes;
 pub mod validate;
@@ -61,11 +63,30 @@ pub fn read_vehicle_file(path: &Path) -> Result<VehicleFile, ConfigError> {
 }
 
 /// Parses vehicle-file text; `path` is only used in error messages.
+///
+/// Two readings: the first reads everything but the actuators' own keys, and each actuator's
+/// kind; the second, with the kinds known, reads each actuator's keys into its kind's section.
 pub fn parse_vehicle_str(text: &str, path: &Path) -> Result<VehicleFile, ConfigError> {
-    toml::from_str(text).map_err(|e| ConfigError::Parse {
+    let parse_error = |message: String| ConfigError::Parse {
         path: path.to_path_buf(),
-        message: e.to_string().trim_end().to_string(),
-    })
+        message: message.trim_end().to_string(),
+    };
+    let mut file: VehicleFile = toml::from_str(text).map_err(|e| parse_error(e.to_string()))?;
+    file.actuators = schema::read_actuators(text, &file.actuator_heads).map_err(|(which, e)| {
+        let head = which.and_then(|k| Some((k, file.actuator_heads.get(k)?)));
+        let Some((k, head)) = head else {
+            return parse_error(e.to_string());
+        };
+        let name = head.name.as_deref().unwrap_or("unnamed");
+        parse_error(match head.kind {
+            Some(kind) => format!(
+                "actuators[{k}] ({name}), a `{}` actuator: {e}",
+                kind.as_str()
+            ),
+            None => format!("actuators[{k}] ({name}): {e}"),
+        })
+    })?;
+    Ok(file)
 }
 
 /// Loads, parses and validates a vehicle file into a ready-to-simulate vehicle.

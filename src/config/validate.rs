@@ -227,8 +227,8 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     let fixed_voltage = file
         .actuators
         .iter()
-        .find_map(|a| match a.kind {
-            ActuatorKindName::TableThruster => Some(a.voltage_v.unwrap_or(16.0)),
+        .find_map(|a| match &a.model {
+            ActuatorModel::TableThruster(t) => Some(t.voltage_v),
             _ => None,
         })
         .unwrap_or(16.0);
@@ -658,11 +658,12 @@ fn build_actuators(
         if out.iter().any(|a| a.name == section.name) {
             return Err(c.invalid(&key, format!("two actuators are named `{}`", section.name)));
         }
-        let spec = section
-            .spec()
-            .map_err(|(field, why)| c.invalid(&format!("{key}.{field}"), why))?;
-        let actuator = match &spec {
-            ActuatorSpec::TableThruster(t) => {
+        let pwm = pwm_map(c, &format!("{key}.pwm"), &section.pwm)?;
+        let position = c.vec3(&format!("{key}.position_m"), section.position_m)?;
+        let time_constant =
+            c.non_negative(&format!("{key}.time_constant_s"), section.time_constant_s)?;
+        let kind = match &section.model {
+            ActuatorModel::TableThruster(t) => {
                 let table_path = c.relative_path(&t.table);
                 let table = match tables.get(&table_path) {
                     Some(t) => t.clone(),
@@ -672,37 +673,39 @@ fn build_actuators(
                         loaded
                     }
                 };
-                Actuator {
-                    name: t.name.clone(),
-                    pwm: pwm_map(c, &format!("{key}.pwm"), &t.pwm)?,
-                    kind: ActuatorKind::TableThruster(TableThruster {
-                        position: c.vec3(&format!("{key}.position_m"), t.position_m)?,
-                        direction: c.unit(&format!("{key}.direction"), t.direction)?,
-                        table,
-                        // The table is indexed by the ESC's pulse width: 1100/1500/1900.
-                        table_pwm: PwmMap::default(),
-                        time_constant: c
-                            .non_negative(&format!("{key}.time_constant_s"), t.time_constant_s)?,
-                    }),
-                }
+                ActuatorKind::TableThruster(TableThruster {
+                    position,
+                    direction: c.unit(&format!("{key}.direction"), t.direction)?,
+                    table,
+                    // The table is indexed by the ESC's pulse width: 1100/1500/1900.
+                    table_pwm: PwmMap::default(),
+                    time_constant,
+                })
             }
-            ActuatorSpec::Propeller(p) => Actuator {
-                name: p.name.clone(),
-                pwm: pwm_map(c, &format!("{key}.pwm"), &p.pwm)?,
-                kind: ActuatorKind::Propeller(build_propeller(c, &key, p)?),
-            },
-            ActuatorSpec::Fin(f) => Actuator {
-                name: f.name.clone(),
-                pwm: pwm_map(c, &format!("{key}.pwm"), &f.pwm)?,
-                kind: ActuatorKind::Fin(build_fin(c, &key, f)?),
-            },
+            ActuatorModel::Propeller(p) => {
+                ActuatorKind::Propeller(build_propeller(c, &key, p, position, time_constant)?)
+            }
+            ActuatorModel::Fin { fin, lift } => {
+                ActuatorKind::Fin(build_fin(c, &key, fin, lift, position, time_constant)?)
+            }
+        };
+        let actuator = Actuator {
+            name: section.name.clone(),
+            pwm,
+            kind,
         };
         out.push(actuator);
     }
     Ok(out)
 }
 
-fn build_propeller(c: &Checker, key: &str, p: &PropellerSection) -> Result<Propeller, ConfigError> {
+fn build_propeller(
+    c: &Checker,
+    key: &str,
+    p: &PropellerSection,
+    position: Vector3<f64>,
+    time_constant: f64,
+) -> Result<Propeller, ConfigError> {
     let n_max = c.positive(&format!("{key}.shaft_speed_max"), p.shaft_speed_max)?;
     let n_min = match p.shaft_speed_min {
         Some(n) if n.is_finite() && n <= 0.0 => n,
@@ -756,12 +759,12 @@ fn build_propeller(c: &Checker, key: &str, p: &PropellerSection) -> Result<Prope
         }
     };
     Ok(Propeller {
-        position: c.vec3(&format!("{key}.position_m"), p.position_m)?,
+        position,
         direction: c.unit(&format!("{key}.direction"), p.direction)?,
         shaft_speed_max: n_max,
         shaft_speed_min: n_min,
         to_rev_per_s,
-        time_constant: c.non_negative(&format!("{key}.time_constant_s"), p.time_constant_s)?,
+        time_constant,
         thrust,
         thrust_deduction: c.finite(&format!("{key}.thrust_deduction"), p.thrust_deduction)?,
         torque_reaction_factor: c.finite(
@@ -771,7 +774,14 @@ fn build_propeller(c: &Checker, key: &str, p: &PropellerSection) -> Result<Prope
     })
 }
 
-fn build_fin(c: &Checker, key: &str, f: &FinSection) -> Result<Fin, ConfigError> {
+fn build_fin(
+    c: &Checker,
+    key: &str,
+    f: &FinSection,
+    lift: &LiftModelSection,
+    position: Vector3<f64>,
+    time_constant: f64,
+) -> Result<Fin, ConfigError> {
     let hinge = c.unit(&format!("{key}.hinge_axis"), f.hinge_axis)?;
     let chord0 = c.unit(&format!("{key}.chord_direction"), f.chord_direction)?;
     if hinge.dot(&chord0).abs() > 1e-6 {
@@ -780,30 +790,24 @@ fn build_fin(c: &Checker, key: &str, f: &FinSection) -> Result<Fin, ConfigError>
             "the chord must be perpendicular to the hinge axis",
         ));
     }
-    let coefficients = match &f.lift {
-        LiftModelSection::Linear {
-            cl_alpha_per_rad,
-            cd0,
-            cd_alpha2_per_rad2,
-        } => FoilCoefficients::Linear {
-            cl_alpha: c.finite(&format!("{key}.lift.cl_alpha_per_rad"), *cl_alpha_per_rad)?,
-            cd0: c.non_negative(&format!("{key}.lift.cd0"), *cd0)?,
+    let coefficients = match lift {
+        LiftModelSection::Linear(l) => FoilCoefficients::Linear {
+            cl_alpha: c.finite(&format!("{key}.lift.cl_alpha_per_rad"), l.cl_alpha_per_rad)?,
+            cd0: c.non_negative(&format!("{key}.lift.cd0"), l.cd0)?,
             cd_alpha2: c.non_negative(
                 &format!("{key}.lift.cd_alpha2_per_rad2"),
-                *cd_alpha2_per_rad2,
+                l.cd_alpha2_per_rad2,
             )?,
         },
-        LiftModelSection::Table {
-            file,
-            source,
-            reynolds,
-        } => FoilCoefficients::from_csv(&c.relative_path(file), source, *reynolds)?,
+        LiftModelSection::Table(t) => {
+            FoilCoefficients::from_csv(&c.relative_path(&t.file), &t.source, t.reynolds)?
+        }
     };
     let max_deflection = c
         .positive(&format!("{key}.max_deflection_deg"), f.max_deflection_deg)?
         .to_radians();
     Ok(Fin {
-        position: c.vec3(&format!("{key}.position_m"), f.position_m)?,
+        position,
         hinge_axis: hinge,
         chord: chord0,
         area: c.positive(&format!("{key}.area_m2"), f.area_m2)?,
@@ -818,7 +822,7 @@ fn build_fin(c: &Checker, key: &str, f: &FinSection) -> Result<Fin, ConfigError>
                 .to_radians(),
             None => f64::INFINITY,
         },
-        time_constant: c.non_negative(&format!("{key}.time_constant_s"), f.time_constant_s)?,
+        time_constant,
         coefficients,
         incidence: match f.incidence {
             FinIncidence::LocalFlow => Incidence::LocalFlow,
