@@ -8,7 +8,7 @@ use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::GeoPoint;
 use crate::math::{quat_derivative, quat_to_matrix};
 use crate::physics::integrator::Integrable;
-use crate::physics::marine::MarineEval;
+use crate::physics::marine::{Flow, MarineEval};
 use crate::physics::wheeled::{Joints, WheeledRobot, MAX_JOINTS};
 use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody, Restoring};
 use nalgebra::{Vector3, Vector6};
@@ -202,8 +202,20 @@ impl Vehicle {
     /// their draft.
     /// Each actuator's force is scaled by its gain in `drive` (1, or a fault's efficiency).
     pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, drive: &Drive) -> Vector6<f64> {
+        let flow = body.flow(&s.body, &self.environment);
+        self.actuator_wrench_in(body, s, &flow, drive)
+    }
+
+    /// [`Self::actuator_wrench`] with the state's [`Flow`] already at hand.
+    fn actuator_wrench_in(
+        &self,
+        body: &MarineBody,
+        s: &SimState,
+        flow: &Flow,
+        drive: &Drive,
+    ) -> Vector6<f64> {
         let mut tau = Vector6::zeros();
-        self.each_actuator_wrench(body, s, drive, |_, wrench| tau += wrench);
+        self.each_actuator_wrench(body, s, flow, drive, |_, wrench| tau += wrench);
         tau
     }
 
@@ -217,7 +229,8 @@ impl Vehicle {
         drive: &Drive,
     ) -> [Vector6<f64>; MAX_ACTUATORS] {
         let mut out = [Vector6::zeros(); MAX_ACTUATORS];
-        self.each_actuator_wrench(body, s, drive, |i, wrench| out[i] = wrench);
+        let flow = body.flow(&s.body, &self.environment);
+        self.each_actuator_wrench(body, s, &flow, drive, |i, wrench| out[i] = wrench);
         out
     }
 
@@ -227,13 +240,13 @@ impl Vehicle {
         &self,
         body: &MarineBody,
         s: &SimState,
+        flow: &Flow,
         drive: &Drive,
         mut each: impl FnMut(usize, Vector6<f64>),
     ) {
-        let r = quat_to_matrix(&s.body.attitude);
-        let (_, nu_r) = body.relative_velocity(&s.body, &r, &self.environment);
+        let r = &flow.r;
         let ctx = FlowContext {
-            velocity_r: nu_r.fixed_rows::<3>(0).into(),
+            velocity_r: flow.nu_r.fixed_rows::<3>(0).into(),
             rates: s.body.rates_body,
             water_density: self.environment.water_density,
             voltage: drive.voltage,
@@ -287,8 +300,9 @@ impl Vehicle {
         }
         match &self.dynamics {
             Dynamics::Marine(body) => {
-                let tau = external + self.actuator_wrench(body, s, drive);
-                let eval = body.evaluate(&s.body, &tau, &self.environment);
+                let flow = body.flow(&s.body, &self.environment);
+                let tau = external + self.actuator_wrench_in(body, s, &flow, drive);
+                let eval = body.evaluate_in(&s.body, &flow, &tau, &self.environment);
                 (
                     SimDerivative {
                         body: eval.derivative,

@@ -16,13 +16,16 @@ pub struct ThrusterTable {
     pub thrust_n: Vec<Vec<f64>>,
     /// `current_a[v][p]` (A).
     pub current_a: Vec<Vec<f64>>,
-    /// PWM spacing when evenly spaced.
-    pwm_step: Option<f64>,
+    /// 1 / the PWM spacing, and 1 / the voltage spacing, when evenly spaced.
+    pwm_inv_step: Option<f64>,
+    voltage_inv_step: Option<f64>,
 }
 
 /// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends). On an evenly
-/// spaced grid (`step` = Some, as the T200 data's 4 µs) the index is computed, not searched.
-fn bracket(xs: &[f64], step: Option<f64>, x: f64) -> (usize, f64) {
+/// spaced grid (`inv_step` = Some: the T200 data's 4 µs and 2 V) the index and weight are
+/// computed with a multiplication, not searched and divided: a table thruster is looked up
+/// twice a step (thrust and current), and this was a tenth of the Heavy's step.
+fn bracket(xs: &[f64], inv_step: Option<f64>, x: f64) -> (usize, f64) {
     if xs.len() == 1 || x <= xs[0] {
         return (0, 0.0);
     }
@@ -30,24 +33,36 @@ fn bracket(xs: &[f64], step: Option<f64>, x: f64) -> (usize, f64) {
     if x >= xs[last] {
         return (last - 1, 1.0);
     }
-    let i = match step {
-        Some(h) => (((x - xs[0]) / h) as usize).min(last - 1),
-        None => xs.partition_point(|&v| v <= x) - 1,
-    };
-    (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
+    match inv_step {
+        Some(inv) => {
+            let mut i = (((x - xs[0]) * inv) as usize).min(last - 1);
+            // The product can land a rounding below a grid point: step back or on so that
+            // xs[i] <= x < xs[i + 1], and a table point returns its own value exactly.
+            if x < xs[i] {
+                i -= 1;
+            } else if x >= xs[i + 1] && i + 1 < last {
+                i += 1;
+            }
+            (i, (x - xs[i]) * inv)
+        }
+        None => {
+            let i = xs.partition_point(|&v| v <= x) - 1;
+            (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
+        }
+    }
 }
 
-/// The common spacing of a grid, if it is evenly spaced.
-fn even_step(xs: &[f64]) -> Option<f64> {
+/// 1 / the common spacing of a grid, if it is evenly spaced.
+fn even_inv_step(xs: &[f64]) -> Option<f64> {
     let h = xs.get(1)? - xs[0];
     xs.windows(2)
         .all(|w| ((w[1] - w[0]) - h).abs() < 1e-9 * h.abs().max(1.0))
-        .then_some(h)
+        .then_some(1.0 / h)
 }
 
 impl ThrusterTable {
     fn interp(&self, grid: &[Vec<f64>], pwm_us: f64, voltage: f64) -> f64 {
-        let (pi, pt) = bracket(&self.pwm_us, self.pwm_step, pwm_us);
+        let (pi, pt) = bracket(&self.pwm_us, self.pwm_inv_step, pwm_us);
         let at_voltage = |vi: usize| {
             let row = &grid[vi];
             if pt == 0.0 {
@@ -61,7 +76,7 @@ impl ThrusterTable {
         if self.voltages.len() == 1 {
             return at_voltage(0);
         }
-        let (vi, vt) = bracket(&self.voltages, None, voltage);
+        let (vi, vt) = bracket(&self.voltages, self.voltage_inv_step, voltage);
         if vt == 0.0 {
             at_voltage(vi)
         } else if vt == 1.0 {
@@ -175,8 +190,9 @@ impl ThrusterTable {
             }
         }
         Ok(Self {
+            pwm_inv_step: even_inv_step(&pwm_us),
+            voltage_inv_step: even_inv_step(&voltages),
             voltages,
-            pwm_step: even_step(&pwm_us),
             pwm_us,
             thrust_n: thrust,
             current_a: current,

@@ -70,6 +70,9 @@ pub struct MarineBody {
     pub m_inv: Matrix6<f64>,
     m_rb_sym: Matrix6<f64>,
     m_a_sym: Matrix6<f64>,
+    /// Their sum: C(M)·ν is linear in M, so C_RB·ν + C_A·ν is one C(M_RB + M_A)·ν when no
+    /// mask drops terms of C_A (one 6×6 product an evaluation instead of two).
+    m_sym: Matrix6<f64>,
     /// Multiplies C_A(ν_r) entry by entry (0 where a model drops a term), if any.
     pub ca_mask: Option<Matrix6<f64>>,
     pub damping: Damping,
@@ -82,6 +85,17 @@ pub struct MarineBody {
     /// A surface craft's waterplane (length, beam, m): the span over which it feels the wave
     /// surface.
     pub waterplane: Option<[f64; 2]>,
+}
+
+/// What every force of one evaluation starts from, computed once for all of them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flow {
+    /// Body to NED.
+    pub r: Matrix3<f64>,
+    /// The current in body axes.
+    pub v_c: Vector3<f64>,
+    /// ν_r = ν − [v_c; 0].
+    pub nu_r: Vector6<f64>,
 }
 
 /// Quantities of one evaluation that outputs (IMU, logs) reuse.
@@ -120,6 +134,7 @@ impl MarineBody {
             m_inv,
             m_rb_sym: symmetrize(&m_rb),
             m_a_sym: symmetrize(&m_a),
+            m_sym: symmetrize(&m_rb) + symmetrize(&m_a),
             ca_mask: None,
             damping,
             cross_flow: None,
@@ -154,6 +169,13 @@ impl MarineBody {
         nu_r[1] -= v_c.y;
         nu_r[2] -= v_c.z;
         (v_c, nu_r)
+    }
+
+    /// The attitude matrix and the velocity relative to the water at a state.
+    pub fn flow(&self, s: &BodyState, env: &Environment) -> Flow {
+        let r = quat_to_matrix(&s.attitude);
+        let (v_c, nu_r) = self.relative_velocity(s, &r, env);
+        Flow { r, v_c, nu_r }
     }
 
     /// Submerged fraction of a hull whose CB is `z_cb` below the water's surface (0 above, 1
@@ -251,16 +273,28 @@ impl MarineBody {
     /// The state derivative under the generalised force `tau` (actuators and any external
     /// wrench, body axes at CO).
     pub fn evaluate(&self, s: &BodyState, tau: &Vector6<f64>, env: &Environment) -> MarineEval {
-        let r = quat_to_matrix(&s.attitude);
-        let (v_c, nu_r) = self.relative_velocity(s, &r, env);
+        self.evaluate_in(s, &self.flow(s, env), tau, env)
+    }
+
+    /// [`Self::evaluate`] with the state's [`Flow`] already at hand.
+    pub fn evaluate_in(
+        &self,
+        s: &BodyState,
+        flow: &Flow,
+        tau: &Vector6<f64>,
+        env: &Environment,
+    ) -> MarineEval {
+        let Flow { r, v_c, nu_r } = *flow;
         let speed_r = nu_r.fixed_rows::<3>(0).norm();
 
-        let c_rb = coriolis_force(&self.m_rb_sym, &nu_r);
-        let c_a = match &self.ca_mask {
-            None => coriolis_force(&self.m_a_sym, &nu_r),
-            Some(mask) => coriolis_matrix(&self.m_a_sym, &nu_r).component_mul(mask) * nu_r,
+        let coriolis = match &self.ca_mask {
+            None => coriolis_force(&self.m_sym, &nu_r),
+            Some(mask) => {
+                coriolis_force(&self.m_rb_sym, &nu_r)
+                    + coriolis_matrix(&self.m_a_sym, &nu_r).component_mul(mask) * nu_r
+            }
         };
-        let mut rhs = tau - c_rb - c_a + self.damping.force(&nu_r, speed_r);
+        let mut rhs = tau - coriolis + self.damping.force(&nu_r, speed_r);
         if let Some(cf) = &self.cross_flow {
             rhs += cf.force(&nu_r, env.water_density);
         }
