@@ -262,6 +262,207 @@ impl Stability {
     }
 }
 
+/// The fraction of the stiffest mode's largest stable RK4 step that `recommended_dt` takes.
+///
+/// A quarter, for two reasons. The linearisation is about rest: quadratic damping, cross-flow
+/// drag and fin lift, zero there, make a vehicle under way stiffer, and a 4× margin covers
+/// that for the catalogue at full speed. And a quarter of the limit is |λ·h| ≈ 0.70 on the
+/// real axis and 0.71 on the imaginary, where RK4 is also accurate: a decaying mode is off
+/// by 0.25 % of e^(λh) a step, an undamped one loses 0.08 % of its amplitude a step (0.9 % a
+/// period) — not merely stable, which at the limit itself it only just is.
+pub const STABILITY_FRACTION: f64 = 0.25;
+
+/// `recommended_dt` takes at most τ / LAG_STEPS for the fastest actuator or joint lag τ.
+///
+/// A lag is stable under RK4 up to 2.785·τ, but stability is not the point: its response to a
+/// command step is what turns a command into thrust or a deflection, and the step should
+/// resolve it. At h = τ/5 RK4 follows e^(−t/τ) to 2.6e-6 of the remaining gap each step (at
+/// τ/2 to 2.4e-4, at τ to 7e-3), and the 63 % rise over one τ is spread over five steps,
+/// which is also the 20 ms step with which Fossen's reference integrates its 0.1 s lags.
+/// A rate limit needs no bound of its own: at its rate the state moves at a constant speed,
+/// which RK4 integrates exactly; the corner where the lag takes over again is what τ/5
+/// resolves (a fin with a rate limit and no lag has the 10 ms one `Fin::deflection_rate`
+/// gives it).
+pub const LAG_STEPS: f64 = 5.0;
+
+/// The longest step `recommended_dt` gives (µs): commands (`--set` windows) and faults take
+/// effect at the first step starting at or after their time, and 50 ms is as coarse as that
+/// timing should silently get; it still samples a 1 s wave twenty times a period.
+pub const MAX_RECOMMENDED_DT_US: u64 = 50_000;
+
+/// The step `simulate` takes when `--dt` is not given, and why (see [`recommended_dt`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepAdvice {
+    /// The step (µs), a "nice" value: 1, 2, 2.5, 4 or 5 × 10^k µs, whole µs.
+    pub dt_us: u64,
+    /// The stiffest mode and its bound, `STABILITY_FRACTION` × its largest stable step (s).
+    pub stability: Option<(Mode, f64)>,
+    /// The fastest actuator or joint lag: its name, τ (s) and bound τ / `LAG_STEPS` (s).
+    pub lag: Option<(String, f64, f64)>,
+}
+
+impl StepAdvice {
+    pub fn dt(&self) -> f64 {
+        self.dt_us as f64 * 1e-6
+    }
+
+    /// What set the step, for `check` and `simulate`: "stiffest mode port lag τ = 100 ms,
+    /// stable to 279 ms, × 0.25 = 69.6 ms; actuator lag port τ = 100 ms, / 5 = 20 ms".
+    pub fn reasons(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some((m, bound)) = &self.stability {
+            parts.push(format!(
+                "stiffest mode {} τ = {}, stable to {}, × {} = {}",
+                m.label,
+                short_seconds(m.time_constant()),
+                short_seconds(m.max_step.unwrap_or(f64::INFINITY)),
+                STABILITY_FRACTION,
+                short_seconds(*bound)
+            ));
+        }
+        if let Some((name, tau, bound)) = &self.lag {
+            parts.push(format!(
+                "actuator lag {name} τ = {}, / {LAG_STEPS} = {}",
+                short_seconds(*tau),
+                short_seconds(*bound)
+            ));
+        }
+        if self.unrounded() * 1e6 >= MAX_RECOMMENDED_DT_US as f64 {
+            parts.push(format!("capped at {}", step_text(MAX_RECOMMENDED_DT_US)));
+        }
+        if parts.is_empty() {
+            "nothing limits the step".into()
+        } else {
+            parts.join("; ")
+        }
+    }
+
+    /// The smallest of the bounds (s), before the cap and the rounding.
+    pub fn unrounded(&self) -> f64 {
+        let a = self.stability.as_ref().map_or(f64::INFINITY, |s| s.1);
+        let b = self.lag.as_ref().map_or(f64::INFINITY, |l| l.2);
+        a.min(b)
+    }
+}
+
+/// The largest "nice" step not above `us` µs: 1, 2, 2.5, 4 or 5 × 10^k, in whole µs (so 2.5
+/// only from 25 µs up); 1 µs, the shortest step there is, for anything shorter.
+pub fn nice_step_us(us: f64) -> u64 {
+    if !(us >= 1.0) {
+        return 1;
+    }
+    // A bound within rounding below a nice value is that value (τ/5 of a 0.1 s lag may
+    // come out as 19 999.999 999 999 996 µs).
+    let us = us * (1.0 + 1e-12);
+    let mut p: u64 = 1;
+    while (p as f64) * 10.0 <= us && p < u64::MAX / 100 {
+        p *= 10;
+    }
+    let mut best = p;
+    let two_and_a_half = if p >= 10 { 5 * p / 2 } else { 0 };
+    for c in [2 * p, two_and_a_half, 4 * p, 5 * p] {
+        if c > best && c as f64 <= us {
+            best = c;
+        }
+    }
+    best
+}
+
+/// Three significant figures and a unit: `100 ms`, `69.6 ms`, `2.79 s`, `699 µs`.
+fn short_seconds(t: f64) -> String {
+    if !t.is_finite() {
+        return "∞".into();
+    }
+    let (x, unit) = if t >= 1.0 {
+        (t, "s")
+    } else if t >= 1e-3 {
+        (t * 1e3, "ms")
+    } else {
+        (t * 1e6, "µs")
+    };
+    let decimals = if x >= 100.0 {
+        0
+    } else if x >= 10.0 {
+        1
+    } else {
+        2
+    };
+    let text = format!("{x:.decimals$}");
+    let text = if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        &text
+    };
+    format!("{text} {unit}")
+}
+
+/// A whole-µs step as a person writes it: `20 ms`, `2.5 ms`, `500 µs`, `1 s`.
+pub fn step_text(us: u64) -> String {
+    let trim = |x: f64| {
+        let t = format!("{x:.3}");
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    };
+    if us >= 1_000_000 {
+        format!("{} s", trim(us as f64 * 1e-6))
+    } else if us >= 1000 {
+        format!("{} ms", trim(us as f64 * 1e-3))
+    } else {
+        format!("{us} µs")
+    }
+}
+
+/// The step for `simulate` of this vehicle: the smallest of [`STABILITY_FRACTION`] × the
+/// stiffest mode's largest stable RK4 step and τ / [`LAG_STEPS`] for its fastest actuator
+/// lag (thrusters, propellers, fins) or wheel and steering joint lag, capped at
+/// [`MAX_RECOMMENDED_DT_US`] and rounded down by [`nice_step_us`]. Sensors do not enter:
+/// `simulate` has none, and the links step at their own frame.
+pub fn recommended_dt(v: &Vehicle) -> Result<StepAdvice, String> {
+    Ok(Stability::of(v)?.recommended_dt(v))
+}
+
+impl Stability {
+    /// [`recommended_dt`] from this linearisation (which must be `v`'s).
+    pub fn recommended_dt(&self, v: &Vehicle) -> StepAdvice {
+        let stability = self
+            .stiffest()
+            .and_then(|m| m.max_step.map(|h| (m.clone(), STABILITY_FRACTION * h)));
+        let lags: Vec<(String, f64)> = match &v.dynamics {
+            Dynamics::Marine(_) => v
+                .actuators
+                .iter()
+                .filter_map(|a| a.lag_time_constant().map(|t| (a.name.clone(), t)))
+                .collect(),
+            Dynamics::Wheeled(robot) => {
+                let (nw, ns) = robot.kind.joint_counts();
+                let mut l = Vec::new();
+                if nw > 0 {
+                    l.push(("wheels".to_string(), robot.wheel.effective_time_constant()));
+                }
+                if ns > 0 {
+                    l.push((
+                        "steering".to_string(),
+                        robot.steering.effective_time_constant(),
+                    ));
+                }
+                l
+            }
+        };
+        let lag = lags
+            .into_iter()
+            .filter(|(_, t)| t.is_finite() && *t > 0.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(name, t)| (name, t, t / LAG_STEPS));
+        let mut advice = StepAdvice {
+            dt_us: 0,
+            stability,
+            lag,
+        };
+        let bound_us = (advice.unrounded() * 1e6).min(MAX_RECOMMENDED_DT_US as f64);
+        advice.dt_us = nice_step_us(bound_us);
+        advice
+    }
+}
+
 fn stiffest_of<'a>(modes: impl Iterator<Item = &'a Mode>) -> Option<&'a Mode> {
     modes
         .filter(|m| m.max_step.is_some() && !m.is_unstable())
@@ -430,5 +631,36 @@ mod tests {
         assert_eq!(rk4_max_step(Complex::new(0.0, 0.0)), None);
         assert_eq!(rk4_max_step(Complex::new(1.0, 3.0)), None);
         assert_eq!(rk4_max_step(Complex::new(f64::NAN, 0.0)), None);
+    }
+
+    #[test]
+    fn nice_steps_round_down_to_1_2_2_5_4_5() {
+        let cases = [
+            (0.3, 1),
+            (1.0, 1),
+            (2.9, 2),
+            (3.0, 2),
+            (4.2, 4),
+            (9.99, 5),
+            (10.0, 10),
+            (24.9, 20),
+            (25.0, 25),
+            (39.0, 25),
+            (69_632.0, 50_000),
+            (20_000.0, 20_000),
+            (19_999.999_999_99, 20_000),
+            (19_990.0, 10_000),
+            (700.0, 500),
+            (2_500.0, 2_500),
+            (3_999.0, 2_500),
+        ];
+        for (us, nice) in cases {
+            assert_eq!(nice_step_us(us), nice, "{us} µs");
+        }
+        assert_eq!(step_text(20_000), "20 ms");
+        assert_eq!(step_text(2_500), "2.5 ms");
+        assert_eq!(step_text(15_625), "15.625 ms");
+        assert_eq!(step_text(500), "500 µs");
+        assert_eq!(step_text(1_000_000), "1 s");
     }
 }

@@ -110,15 +110,19 @@ impl Fin {
         }
     }
 
-    /// Deflection rate towards the commanded angle: first-order lag, then the rate limit.
-    pub fn deflection_rate(&self, delta: f64, target: f64) -> f64 {
-        // Without a lag the servo still moves at a finite speed: a 10 ms time constant
-        // turns the rate limit into a slew without chattering around the target.
-        let tau = if self.time_constant > 0.0 {
+    /// The lag the deflection follows (s): the file's, or without one 10 ms, so that a
+    /// rate-limited servo slews to its target without chattering around it.
+    pub fn effective_time_constant(&self) -> f64 {
+        if self.time_constant > 0.0 {
             self.time_constant
         } else {
             0.01
-        };
+        }
+    }
+
+    /// Deflection rate towards the commanded angle: first-order lag, then the rate limit.
+    pub fn deflection_rate(&self, delta: f64, target: f64) -> f64 {
+        let tau = self.effective_time_constant();
         ((target - delta) / tau).clamp(-self.rate_limit, self.rate_limit)
     }
 }

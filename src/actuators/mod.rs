@@ -93,6 +93,19 @@ impl Actuator {
         self.time_constant() == 0.0
     }
 
+    /// The time constant of the first-order lag `state_rate` integrates (s), `None` for an
+    /// instant actuator. A fin with a rate limit but no lag of its own slews through the 10 ms
+    /// lag `Fin::deflection_rate` gives it, so that is its τ.
+    pub fn lag_time_constant(&self) -> Option<f64> {
+        if self.is_instant() {
+            return None;
+        }
+        Some(match &self.kind {
+            ActuatorKind::Fin(f) => f.effective_time_constant(),
+            _ => self.time_constant(),
+        })
+    }
+
     /// Current drawn (A) at a command, for battery sag.
     pub fn current(&self, command: f64, voltage: f64) -> f64 {
         match &self.kind {

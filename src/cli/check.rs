@@ -8,7 +8,7 @@ use crate::math::quat_to_matrix;
 use crate::physics::equilibrium::{buoyancy, rest_state, Buoyancy, PartialPose};
 use crate::physics::wheeled::{WheeledKind, WheeledRobot};
 use crate::physics::{MarineBody, Restoring};
-use crate::stability::{ShowEigenvalue, Stability};
+use crate::stability::{step_text, ShowEigenvalue, Stability};
 use crate::vehicle::Dynamics;
 use crate::vehicle::Vehicle;
 use nalgebra::Matrix6;
@@ -90,6 +90,13 @@ fn stability_report(o: &mut String, v: &Vehicle) {
             for line in st.describe(crate::sim::DEFAULT_DT_US as f64 * 1e-6) {
                 let _ = writeln!(o, "  {line}");
             }
+            let advice = st.recommended_dt(v);
+            let _ = writeln!(
+                o,
+                "  recommended step for simulate: {} ({})",
+                step_text(advice.dt_us),
+                advice.reasons()
+            );
             for m in st.unstable() {
                 let _ = writeln!(
                     o,

@@ -3,6 +3,7 @@
 use super::CliError;
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
+use crate::stability::{recommended_dt, step_text};
 use crate::view::{FoxgloveView, ViewOptions};
 use clap::Args;
 use nalgebra::Vector6;
@@ -17,10 +18,13 @@ pub struct SimulateArgs {
     /// Simulated time to run (s).
     #[arg(long)]
     pub duration: f64,
-    /// Physics step (s).
-    #[arg(long, default_value_t = 0.001)]
-    pub dt: f64,
-    /// Interval between output rows (s); rounded to a whole number of steps.
+    /// Physics step (s), 1e-6..1. Without it, the step `check` recommends for the vehicle
+    /// (a fraction of its stiffest mode's stable RK4 step and of its fastest actuator lag,
+    /// e.g. 20 ms), made shorter if need be to divide --every.
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Interval between output rows (s): rows at its multiples (with an explicit --dt that
+    /// does not divide it, rounded to a whole number of steps).
     #[arg(long, default_value_t = 0.02)]
     pub every: f64,
     /// Actuator command: NAME=VALUE with VALUE in −1..1, optionally only from T0 to T1 s
@@ -141,6 +145,53 @@ pub fn commands_at(windows: &[CommandWindow], n_actuators: usize, t: f64, out: &
     }
 }
 
+/// The step `simulate` takes, and the line that says so on stderr.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChosenStep {
+    pub dt_us: u64,
+    pub note: String,
+}
+
+/// `--dt` if given, else the vehicle's recommended step (src/stability.rs), shortened to the
+/// longest whole-µs step not above it that divides `every_us`, so that rows fall at exact
+/// multiples of --every (`every_us / k` for the smallest k that divides it: 20 ms for
+/// --every 0.02, 12.5 ms for --every 0.05, --every itself when it is shorter).
+pub fn choose_step(dt: Option<f64>, vehicle: &crate::Vehicle, every_us: u64) -> ChosenStep {
+    if let Some(dt) = dt {
+        let dt_us = ((dt * 1e6).round() as u64).max(1);
+        return ChosenStep {
+            dt_us,
+            note: format!("step {} (--dt)", step_text(dt_us)),
+        };
+    }
+    let (recommended, why) = match recommended_dt(vehicle) {
+        Ok(a) => (a.dt_us, a.reasons()),
+        Err(e) => (
+            crate::sim::DEFAULT_DT_US,
+            format!("the default: no recommendation, {e}"),
+        ),
+    };
+    let mut k = every_us.div_ceil(recommended).max(1);
+    while !every_us.is_multiple_of(k) {
+        k += 1;
+    }
+    let dt_us = every_us / k;
+    let note = if dt_us == recommended {
+        format!(
+            "step {} recommended for this vehicle ({why}); --dt to choose another",
+            step_text(dt_us)
+        )
+    } else {
+        format!(
+            "step {}: the recommended {} ({why}) shortened to divide --every {}; --dt to choose another",
+            step_text(dt_us),
+            step_text(recommended),
+            step_text(every_us)
+        )
+    };
+    ChosenStep { dt_us, note }
+}
+
 pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     if !(args.duration.is_finite() && args.duration >= 0.0) {
         return Err(CliError::Usage(format!(
@@ -148,11 +199,12 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.duration
         )));
     }
-    if !(args.dt.is_finite() && args.dt >= 1e-6 && args.dt <= 1.0) {
-        return Err(CliError::Usage(format!(
-            "--dt {}: must be between 1e-6 and 1 s",
-            args.dt
-        )));
+    if let Some(dt) = args.dt {
+        if !(dt.is_finite() && (1e-6..=1.0).contains(&dt)) {
+            return Err(CliError::Usage(format!(
+                "--dt {dt}: must be between 1e-6 and 1 s"
+            )));
+        }
     }
     if !(args.every.is_finite() && args.every > 0.0) {
         return Err(CliError::Usage(format!(
@@ -197,13 +249,19 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
     let n_act = names.len();
 
-    let dt_us = (args.dt * 1e6).round() as u64;
+    let every_us = ((args.every * 1e6).round() as u64).max(1);
+    let step = choose_step(args.dt, &vehicle, every_us);
+    eprintln!("simulate: {}", step.note);
+    let dt_us = step.dt_us;
     let mut sim = Simulation::new(vehicle, dt_us);
     sim.set_sea(sea);
     sim.external_wrench = wrench;
     sim.set_faults(plan);
     let end_us = (args.duration * 1e6).round() as u64;
-    let every_steps = ((args.every * 1e6 / dt_us as f64).round() as u64).max(1);
+    let every_steps = ((every_us as f64 / dt_us as f64).round() as u64).max(1);
+    // Rows where the clock is at a multiple of this: every --every when the step divides it
+    // (always so for the recommended step), else every whole number of steps nearest it.
+    let row_us = every_steps * dt_us;
 
     let mut writer = match &args.out {
         Some(path) => {
@@ -230,10 +288,9 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let mut view = match &args.record {
         None => None,
         Some(path) => {
-            let every_us = every_steps * dt_us;
             let options = ViewOptions {
-                pose_period_us: every_us,
-                scene_period_us: every_us.max(ViewOptions::default().scene_period_us),
+                pose_period_us: row_us,
+                scene_period_us: row_us.max(ViewOptions::default().scene_period_us),
             };
             Some(FoxgloveView::open_with(
                 None,
@@ -249,13 +306,14 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let start_pos = sim.state.body.position_ned;
     let mut last_pos = start_pos;
     let mut path_length = 0.0;
-    let mut step: u64 = 0;
     loop {
-        commands_at(&windows, n_act, sim.time_us as f64 * 1e-6, &mut cmds);
+        // Divided, not multiplied by 1e-6: the quotient is correctly rounded, so a step at
+        // 30.02 s is at the `30.02` a window was given as, whatever the step.
+        commands_at(&windows, n_act, sim.time_us as f64 / 1e6, &mut cmds);
         for (i, c) in cmds.iter().enumerate().take(n_act) {
             sim.set_command(i, *c);
         }
-        if step.is_multiple_of(every_steps) {
+        if sim.time_us.is_multiple_of(row_us) {
             if let Some(w) = writer.as_mut() {
                 w.write_row(&sim).map_err(io_err)?;
             }
@@ -266,7 +324,14 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         if sim.time_us >= end_us {
             break;
         }
-        sim.step();
+        let left = end_us - sim.time_us;
+        if left < dt_us {
+            // A --duration that is not a whole number of steps ends on a shorter last step,
+            // at --duration exactly.
+            sim.advance(left);
+        } else {
+            sim.step();
+        }
         if let Some(b) = sim.blow_up() {
             // The rows up to the last finite state stay in the CSV for a look at the growth.
             if let Some(w) = writer.as_mut() {
@@ -274,7 +339,6 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             }
             return Err(CliError::BlowUp(Box::new(b.clone())));
         }
-        step += 1;
         let p = sim.state.body.position_ned;
         path_length += (p - last_pos).norm();
         last_pos = p;

@@ -65,9 +65,15 @@ pub struct JointDynamics {
 }
 
 impl JointDynamics {
+    /// The lag `rate` integrates (s): the file's, but never under 1 ms (a joint with none
+    /// follows its target that fast rather than jumping).
+    pub fn effective_time_constant(&self) -> f64 {
+        self.time_constant.max(1e-3)
+    }
+
     fn rate(&self, value: f64, target: f64) -> f64 {
         let target = target.clamp(-self.max, self.max);
-        let tau = self.time_constant.max(1e-3);
+        let tau = self.effective_time_constant();
         ((target - value) / tau).clamp(-self.max_rate, self.max_rate)
     }
 }
