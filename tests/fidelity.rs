@@ -1,20 +1,82 @@
 //! The catalogue against Fossen's PythonVehicleSimulator (tests/reference/pvs_*.csv).
 //!
-//! The reference integrates with semi-implicit Euler at 20 ms; we use RK4 at 1 ms. We take its
-//! parameters and physics and never tune to its outcome; the tolerances are the issue's.
+//! The reference integrates with semi-implicit Euler at 20 ms; we use RK4, at 1 ms and at the
+//! step `simulate` takes by default (`recommended_dt`, 20 ms for both vehicles). Each test runs
+//! both: each must pass the tolerance against the reference, and the two must differ
+//! from each other by less than that tolerance. We take the reference's parameters and
+//! physics and never tune to its outcome.
 
 mod common;
 use common::*;
+use marine_sitl::stability::recommended_dt;
 use marine_sitl::{Simulation, Vehicle};
+
+/// The steps every comparison runs at (µs): 1 ms, and the vehicle's recommended step.
+fn steps(vehicle: &Vehicle) -> [u64; 2] {
+    let rec = recommended_dt(vehicle).unwrap();
+    // The samples below are every 20 ms (and 0.1 s); the recommended step must land on them.
+    assert!(
+        20_000 % rec.dt_us == 0,
+        "recommended {} µs does not divide the 20 ms samples",
+        rec.dt_us
+    );
+    [1000, rec.dt_us]
+}
+
+/// A quantity of one run at both steps against the reference: each within `tol` of it
+/// (relative to |reference|), and the two within `tol` of each other, so the recommended step
+/// changes the result by less than the comparison allows.
+fn both_within(what: &str, at: [f64; 2], reference: f64, tol: f64, dt_us: [u64; 2]) {
+    let scale = reference.abs();
+    for (v, dt) in at.iter().zip(dt_us) {
+        let off = (v - reference) / scale;
+        println!(
+            "  {what} at {dt} µs: {v:.5} (reference {reference:.5}, {:+.3}%)",
+            off * 100.0
+        );
+        assert!(
+            off.abs() < tol,
+            "{what} at {dt} µs: {v} against the reference {reference}: off by {:.3}%, tolerance {:.2}%",
+            off * 100.0,
+            tol * 100.0
+        );
+    }
+    let diff = (at[1] - at[0]) / scale;
+    println!(
+        "  {what}: {} µs − {} µs = {:+.3e} ({:+.2e}% of the reference; tolerance {:.2}%)",
+        dt_us[1],
+        dt_us[0],
+        at[1] - at[0],
+        diff * 100.0,
+        tol * 100.0
+    );
+    assert!(
+        diff.abs() < tol,
+        "{what}: {} at {} µs against {} at {} µs differ by {:.3}% of the reference {reference}, more than the tolerance {:.2}%",
+        at[1],
+        dt_us[1],
+        at[0],
+        dt_us[0],
+        diff * 100.0,
+        tol * 100.0
+    );
+}
 
 /// Runs a vehicle with per-actuator commands as a function of time; returns (t, x, y, u)
 /// sampled every 20 ms, as the reference rows are.
-fn run(vehicle: Vehicle, duration_s: f64, commands: impl Fn(f64) -> Vec<f64>) -> Vec<[f64; 4]> {
-    let mut sim = Simulation::new(vehicle, 1000);
+fn run(
+    vehicle: Vehicle,
+    dt_us: u64,
+    duration_s: f64,
+    commands: impl Fn(f64) -> Vec<f64>,
+) -> Vec<[f64; 4]> {
+    let mut sim = Simulation::new(vehicle, dt_us);
     let mut out = Vec::new();
     let end = (duration_s * 1e6) as u64;
     while sim.time_us <= end {
-        let t = sim.time_us as f64 * 1e-6;
+        // Divided, not multiplied by 1e-6: the quotient is correctly rounded, so a step at
+        // 30.02 s is at the `30.02` of a window, at any step.
+        let t = sim.time_us as f64 / 1e6;
         if sim.time_us.is_multiple_of(20_000) {
             let b = &sim.state.body;
             out.push([t, b.position_ned.x, b.position_ned.y, b.velocity_body.x]);
@@ -54,20 +116,17 @@ fn reference_otter() -> Vehicle {
 fn otter_at_100_rad_s_matches_the_reference() {
     let reference = RefTrajectory::read(&reference("pvs_otter_n100_100.csv"));
     let c = 100.0 / n_max("otter.toml");
-    let ours = run(reference_otter(), 100.0, |_| vec![c, c]);
-    let last = ours.last().unwrap();
-    assert!((last[0] - 100.0).abs() < 1e-9);
+    let dt = steps(&reference_otter());
+    let last = dt.map(|dt| {
+        let ours = run(reference_otter(), dt, 100.0, |_| vec![c, c]);
+        let last = *ours.last().unwrap();
+        assert!((last[0] - 100.0).abs() < 1e-9);
+        last
+    });
     let (u_ref, x_ref) = (reference.at("u", 100.0), reference.at("x", 100.0));
-    let (du, dx) = ((last[3] - u_ref) / u_ref, (last[1] - x_ref) / x_ref);
-    println!(
-        "otter (with the reference's payload quirks) n=100: u {:.4} (ref {u_ref:.4}, {:+.3}%), x {:.3} (ref {x_ref:.3}, {:+.3}%)",
-        last[3],
-        du * 100.0,
-        last[1],
-        dx * 100.0
-    );
-    assert!(du.abs() < 0.005, "u(100 s) off by {:.3}%", du * 100.0);
-    assert!(dx.abs() < 0.01, "x(100 s) off by {:.3}%", dx * 100.0);
+    println!("otter (with the reference's payload quirks) n=100:");
+    both_within("u(100 s)", last.map(|l| l[3]), u_ref, 0.005, dt);
+    both_within("x(100 s)", last.map(|l| l[1]), x_ref, 0.01, dt);
 }
 
 #[test]
@@ -77,26 +136,32 @@ fn the_catalogue_otter_differs_from_the_reference_by_its_payload_push_alone() {
     let straight = RefTrajectory::read(&reference("pvs_otter_n100_100.csv"));
     let n = 100.0;
     let c = n / n_max("otter.toml");
-    let ours = run(load("otter.toml"), 100.0, |_| vec![c, c]);
-    let u = ours.last().unwrap()[3];
     let v = load("otter.toml");
+    let dt = steps(&v);
+    let u = dt.map(|dt| {
+        run(load("otter.toml"), dt, 100.0, |_| vec![c, c])
+            .last()
+            .unwrap()[3]
+    });
     let x_u = v.marine().unwrap().damping.linear[(0, 0)];
     let analytic = 2.0 * 0.01108 * n * n / x_u;
     let u_ref = straight.at("u", 100.0);
     println!(
-        "catalogue otter n=100: u {u:.4} (T/X_u {analytic:.4}; reference {u_ref:.4}, {:+.2}%)",
-        100.0 * (u - u_ref) / u_ref
+        "catalogue otter n=100: u {:.4} (T/X_u {analytic:.4}; reference {u_ref:.4}, {:+.2}%)",
+        u[0],
+        100.0 * (u[0] - u_ref) / u_ref
     );
-    assert!(
-        (u - analytic).abs() / analytic < 1e-4,
-        "u {u} vs {analytic}"
-    );
+    both_within("u(100 s) against T/X_u", u, analytic, 1e-4, dt);
     // And the reference's own creep at rest is what its quirks make: x(30 s) = 2.378 m.
-    let creep = run(reference_otter(), 30.0, |_| vec![0.0, 0.0]);
-    let x30 = creep.last().unwrap()[1];
     let x30_ref = RefTrajectory::read(&reference("pvs_otter_stepInput.csv")).at("x", 30.0);
-    println!("reference otter at rest: x(30 s) {x30:.3} m (reference {x30_ref:.3} m)");
-    assert!((x30 - x30_ref).abs() < 0.02 * x30_ref, "{x30} vs {x30_ref}");
+    let dt = steps(&reference_otter());
+    let x30 = dt.map(|dt| {
+        run(reference_otter(), dt, 30.0, |_| vec![0.0, 0.0])
+            .last()
+            .unwrap()[1]
+    });
+    println!("reference otter at rest:");
+    both_within("x(30 s)", x30, x30_ref, 0.02, dt);
 }
 
 #[test]
@@ -105,55 +170,85 @@ fn otter_step_input_follows_the_reference_path() {
     let n = n_max("otter.toml");
     // Reference: n = [80, 120] rad/s for 30 < t < 100 s (its first step with thrust is at
     // t = 30.02 s), else 0; 120 rad/s is beyond n_max and saturates.
-    let ours = run(reference_otter(), 200.0, |t| {
-        if (30.02..100.0).contains(&t) {
-            vec![80.0 / n, 120.0 / n]
-        } else {
-            vec![0.0, 0.0]
-        }
+    let dt = steps(&reference_otter());
+    let ours = dt.map(|dt| {
+        run(reference_otter(), dt, 200.0, |t| {
+            if (30.02..100.0).contains(&t) {
+                vec![80.0 / n, 120.0 / n]
+            } else {
+                vec![0.0, 0.0]
+            }
+        })
     });
     let (ti, xi, yi) = (reference.col("t"), reference.col("x"), reference.col("y"));
-    let mut sum_sq = 0.0;
-    let mut count = 0;
+    // Position RMS over the reference's rows of run `a` against `b` (None: the reference).
+    let rms_against = |a: &[[f64; 4]], b: Option<&[[f64; 4]]>| {
+        let mut sum_sq = 0.0;
+        let mut count = 0;
+        for row in &reference.rows {
+            let k = (row[ti] / 0.02).round() as usize;
+            if k >= a.len() {
+                break;
+            }
+            let (bx, by) = match b {
+                Some(b) => (b[k][1], b[k][2]),
+                None => (row[xi], row[yi]),
+            };
+            let (dx, dy) = (a[k][1] - bx, a[k][2] - by);
+            sum_sq += dx * dx + dy * dy;
+            count += 1;
+        }
+        (sum_sq / count as f64).sqrt()
+    };
     let mut path = 0.0;
-    let mut prev: Option<(f64, f64)> = None;
-    for row in &reference.rows {
-        let k = (row[ti] / 0.02).round() as usize;
-        if k >= ours.len() {
-            break;
-        }
-        let (dx, dy) = (ours[k][1] - row[xi], ours[k][2] - row[yi]);
-        sum_sq += dx * dx + dy * dy;
-        count += 1;
-        if let Some((px, py)) = prev {
-            path += ((row[xi] - px).powi(2) + (row[yi] - py).powi(2)).sqrt();
-        }
-        prev = Some((row[xi], row[yi]));
+    for w in reference.rows.windows(2) {
+        path += ((w[1][xi] - w[0][xi]).powi(2) + (w[1][yi] - w[0][yi]).powi(2)).sqrt();
     }
-    let rms = (sum_sq / count as f64).sqrt();
+    for (o, dt) in ours.iter().zip(dt) {
+        let rms = rms_against(o, None);
+        println!(
+            "otter step input at {dt} µs: position error RMS {rms:.3} m over a {path:.1} m path ({:.3}%)",
+            100.0 * rms / path
+        );
+        assert!(
+            rms < 0.02 * path,
+            "at {dt} µs: RMS {rms} m vs path {path} m"
+        );
+    }
+    let between = rms_against(&ours[1], Some(&ours[0]));
     println!(
-        "otter step input: position error RMS {rms:.3} m over a {path:.1} m path ({:.3}%)",
-        100.0 * rms / path
+        "otter step input: {} µs against {} µs, position RMS {between:.3e} m ({:.2e}% of the path; tolerance 2%)",
+        dt[1],
+        dt[0],
+        100.0 * between / path
     );
-    assert!(rms < 0.02 * path, "RMS {rms} m vs path {path} m");
+    assert!(
+        between < 0.02 * path,
+        "{} µs against {} µs: position RMS {between} m over a {path} m path, more than the tolerance 2%",
+        dt[1],
+        dt[0]
+    );
 }
 
 #[test]
 fn remus100_straight_at_1525_rpm_matches_the_reference() {
     let reference = RefTrajectory::read(&reference("pvs_remus100_straight_1525rpm.csv"));
-    let ours = run(load("remus100.toml"), 100.0, |_| vec![1.0, 0.0, 0.0]);
-    let last = ours.last().unwrap();
+    let dt = steps(&load("remus100.toml"));
+    let last = dt.map(|dt| {
+        *run(load("remus100.toml"), dt, 100.0, |_| vec![1.0, 0.0, 0.0])
+            .last()
+            .unwrap()
+    });
     let (u_ref, x_ref) = (reference.at("u", 100.0), reference.at("x", 100.0));
-    let (du, dx) = ((last[3] - u_ref) / u_ref, (last[1] - x_ref) / x_ref);
-    println!(
-        "remus100 1525 rpm: u {:.4} (ref {u_ref:.4}, {:+.3}%), x {:.3} (ref {x_ref:.3}, {:+.3}%)",
-        last[3],
-        du * 100.0,
-        last[1],
-        dx * 100.0
+    println!("remus100 1525 rpm:");
+    both_within(
+        "steady surge u(100 s)",
+        last.map(|l| l[3]),
+        u_ref,
+        0.005,
+        dt,
     );
-    assert!(du.abs() < 0.005, "steady surge off by {:.3}%", du * 100.0);
-    assert!(dx.abs() < 0.01, "x(100 s) off by {:.3}%", dx * 100.0);
+    both_within("x(100 s)", last.map(|l| l[1]), x_ref, 0.01, dt);
 }
 
 /// One sample of a run: (t, x, y, z, φ, θ, ψ unwrapped, u, r).
@@ -169,8 +264,13 @@ struct Sample {
 /// Runs `remus100.toml` from rest at `start_depth` with commands [rudder rad, stern rad, rpm]
 /// as a function of t; samples every 0.1 s with z relative to the start (as the reference
 /// rows, which start at z = 0 and have no free surface).
-fn run_remus(duration_s: f64, start_depth: f64, commands: impl Fn(f64) -> [f64; 3]) -> Vec<Sample> {
-    let mut sim = Simulation::new(load_at("remus100.toml", Some(start_depth)), 1000);
+fn run_remus(
+    dt_us: u64,
+    duration_s: f64,
+    start_depth: f64,
+    commands: impl Fn(f64) -> [f64; 3],
+) -> Vec<Sample> {
+    let mut sim = Simulation::new(load_at("remus100.toml", Some(start_depth)), dt_us);
     let max_rudder = fin_max("rudder");
     let max_stern = fin_max("stern_plane");
     let n_max = n_max("remus100.toml");
@@ -179,7 +279,7 @@ fn run_remus(duration_s: f64, start_depth: f64, commands: impl Fn(f64) -> [f64; 
     let mut psi_prev = 0.0;
     let mut psi_unwrapped = 0.0;
     while sim.time_us <= end {
-        let t = sim.time_us as f64 * 1e-6;
+        let t = sim.time_us as f64 / 1e6;
         if sim.time_us.is_multiple_of(100_000) {
             let b = &sim.state.body;
             let e = b.euler();
@@ -269,8 +369,11 @@ const REMUS_START_DEPTH: f64 = 40.0;
 /// over the last 100 s, within 3 %.
 fn remus_turning_circle(file: &str, rudder_deg: f64, rpm: f64) {
     let reference = reference_samples(file);
-    let ours = run_remus(200.0, REMUS_START_DEPTH, |_| {
-        [rudder_deg.to_radians(), 0.0, rpm]
+    let dt = remus_steps();
+    let ours = dt.map(|dt| {
+        run_remus(dt, 200.0, REMUS_START_DEPTH, |_| {
+            [rudder_deg.to_radians(), 0.0, rpm]
+        })
     });
     let steady = |s: &[Sample]| mean_over(s, 100.0, 200.0, |x| x.r);
     let diameter = |s: &[Sample]| {
@@ -281,20 +384,16 @@ fn remus_turning_circle(file: &str, rudder_deg: f64, rpm: f64) {
             .collect();
         circle_diameter(&pts)
     };
-    let (r_ours, r_ref) = (steady(&ours), steady(&reference));
-    let (d_ours, d_ref) = (diameter(&ours), diameter(&reference));
-    let (dr, dd) = ((r_ours - r_ref) / r_ref, (d_ours - d_ref) / d_ref);
-    println!(
-        "remus100 rudder {rudder_deg:+}° {rpm} rpm: yaw rate {r_ours:.5} rad/s (ref {r_ref:.5}, {:+.2}%), turning diameter {d_ours:.2} m (ref {d_ref:.2}, {:+.2}%)",
-        dr * 100.0,
-        dd * 100.0
-    );
-    assert!(dr.abs() < 0.03, "steady yaw rate off by {:.2}%", dr * 100.0);
-    assert!(
-        dd.abs() < 0.03,
-        "turning diameter off by {:.2}%",
-        dd * 100.0
-    );
+    println!("remus100 rudder {rudder_deg:+}° {rpm} rpm:");
+    let r = [steady(&ours[0]), steady(&ours[1])];
+    both_within("steady yaw rate (rad/s)", r, steady(&reference), 0.03, dt);
+    let d = [diameter(&ours[0]), diameter(&ours[1])];
+    both_within("turning diameter (m)", d, diameter(&reference), 0.03, dt);
+}
+
+/// The steps the REMUS comparisons run at (its recommended step is the same at any depth).
+fn remus_steps() -> [u64; 2] {
+    steps(&load_at("remus100.toml", Some(REMUS_START_DEPTH)))
 }
 
 #[test]
@@ -311,25 +410,17 @@ fn remus100_slow_turning_circle_to_starboard_at_1000_rpm_matches_the_reference()
 /// within 3 %.
 fn remus_stern_plane_run(file: &str, stern_deg: f64, rpm: f64) {
     let reference = reference_samples(file);
-    let ours = run_remus(100.0, REMUS_START_DEPTH, |_| {
-        [0.0, stern_deg.to_radians(), rpm]
+    let dt = remus_steps();
+    let a = dt.map(|dt| {
+        let ours = run_remus(dt, 100.0, REMUS_START_DEPTH, |_| {
+            [0.0, stern_deg.to_radians(), rpm]
+        });
+        at(&ours, 100.0)
     });
-    let (a, b) = (at(&ours, 100.0), at(&reference, 100.0));
-    let (dz, dth) = (
-        (a.pos[2] - b.pos[2]) / b.pos[2],
-        (a.theta - b.theta) / b.theta,
-    );
-    println!(
-        "remus100 stern plane {stern_deg:+}° {rpm} rpm: depth change {:.3} m (ref {:.3}, {:+.2}%), pitch {:.4} rad (ref {:.4}, {:+.2}%)",
-        a.pos[2],
-        b.pos[2],
-        dz * 100.0,
-        a.theta,
-        b.theta,
-        dth * 100.0
-    );
-    assert!(dz.abs() < 0.03, "depth change off by {:.2}%", dz * 100.0);
-    assert!(dth.abs() < 0.03, "pitch off by {:.2}%", dth * 100.0);
+    let b = at(&reference, 100.0);
+    println!("remus100 stern plane {stern_deg:+}° {rpm} rpm:");
+    both_within("depth change (m)", a.map(|s| s.pos[2]), b.pos[2], 0.03, dt);
+    both_within("pitch (rad)", a.map(|s| s.theta), b.theta, 0.03, dt);
 }
 
 #[test]
@@ -348,7 +439,7 @@ fn remus100_rudder_and_stern_plane_steps_follow_the_reference_path() {
     // 60 ≤ t < 100 s; stern plane −3° for 40 < t < 80 s; 1400 rpm. Its commands change at the
     // first 20 ms step inside each window: 20.02, 40.02, 60.00, 80.00, 100.00 s.
     let reference = reference_samples("pvs_remus100_rudder_stern_steps.csv");
-    let ours = run_remus(150.0, REMUS_START_DEPTH, |t| {
+    let schedule = |t: f64| {
         let rudder: f64 = if (20.02..60.0).contains(&t) {
             8.0
         } else if (60.0..100.0).contains(&t) {
@@ -362,25 +453,48 @@ fn remus100_rudder_and_stern_plane_steps_follow_the_reference_path() {
             0.0
         };
         [rudder.to_radians(), stern.to_radians(), 1400.0]
-    });
-    let mut sum_sq = 0.0;
-    let mut path = 0.0;
-    for (k, b) in reference.iter().enumerate() {
-        let a = at(&ours, b.t);
-        sum_sq += (0..3).map(|i| (a.pos[i] - b.pos[i]).powi(2)).sum::<f64>();
-        if k > 0 {
-            let p = reference[k - 1].pos;
-            path += (0..3)
-                .map(|i| (b.pos[i] - p[i]).powi(2))
-                .sum::<f64>()
-                .sqrt();
+    };
+    let dt = remus_steps();
+    let ours = dt.map(|dt| run_remus(dt, 150.0, REMUS_START_DEPTH, schedule));
+    // Position RMS of `a` against `b` at the reference's times.
+    let rms_against = |a: &[Sample], b: &[Sample]| {
+        let mut sum_sq = 0.0;
+        for r in &reference {
+            let (p, q) = (at(a, r.t), at(b, r.t));
+            sum_sq += (0..3).map(|i| (p.pos[i] - q.pos[i]).powi(2)).sum::<f64>();
         }
+        (sum_sq / reference.len() as f64).sqrt()
+    };
+    let mut path = 0.0;
+    for w in reference.windows(2) {
+        path += (0..3)
+            .map(|i| (w[1].pos[i] - w[0].pos[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
     }
-    let rms = (sum_sq / reference.len() as f64).sqrt();
-    let heading_end = (at(&ours, 150.0).psi - at(&reference, 150.0).psi).to_degrees();
+    for (o, dt) in ours.iter().zip(dt) {
+        let rms = rms_against(o, &reference);
+        let heading_end = (at(o, 150.0).psi - at(&reference, 150.0).psi).to_degrees();
+        println!(
+            "remus100 rudder/stern steps at 1400 rpm, {dt} µs: position RMS {rms:.3} m over a {path:.1} m path ({:.3}%), heading at 150 s off by {heading_end:+.2}°",
+            100.0 * rms / path
+        );
+        assert!(
+            rms < 0.02 * path,
+            "at {dt} µs: RMS {rms} m vs path {path} m"
+        );
+    }
+    let between = rms_against(&ours[1], &ours[0]);
     println!(
-        "remus100 rudder/stern steps at 1400 rpm: position RMS {rms:.3} m over a {path:.1} m path ({:.3}%), heading at 150 s off by {heading_end:+.2}°",
-        100.0 * rms / path
+        "remus100 rudder/stern steps: {} µs against {} µs, position RMS {between:.3e} m ({:.2e}% of the path; tolerance 2%)",
+        dt[1],
+        dt[0],
+        100.0 * between / path
     );
-    assert!(rms < 0.02 * path, "RMS {rms} m vs path {path} m");
+    assert!(
+        between < 0.02 * path,
+        "{} µs against {} µs: position RMS {between} m over a {path} m path, more than the tolerance 2%",
+        dt[1],
+        dt[0]
+    );
 }
