@@ -20,7 +20,7 @@ pub struct TrajectoryWriter<W: Write> {
     out: W,
     last_psi: Option<f64>,
     /// The row being formatted (reused: the step loop allocates nothing).
-    line: String,
+    line: Vec<u8>,
 }
 
 /// Appends `x` with `decimals` decimals (≤ 9), exactly as `format!("{x:.decimals$}")` writes
@@ -30,52 +30,48 @@ pub struct TrajectoryWriter<W: Write> {
 /// x·10^d is rounded to an integer when that is unambiguous: 10^d is exact in binary, so
 /// fl(x·10^d) is within half an ulp of the true product, and when its fraction is further than
 /// an ulp or so from ½ its rounding is the true product's. Ties within that, magnitudes above
-/// 2^52 / 10^d (where the product has no fraction left to look at), NaN and infinities go to
-/// the formatter. The sign is kept as the formatter keeps it: −0.000001·10⁻³ and −0.0 print
-/// as `-0.000000`.
-pub fn push_fixed(out: &mut String, x: f64, decimals: usize) {
-    use std::fmt::Write as _;
-    debug_assert!(decimals <= 9);
-    let scale = 10f64.powi(decimals as i32);
-    let m = x.abs() * scale;
-    let r = m.round();
-    let frac = m - m.trunc();
-    if !(m < 4.0e15) || (frac - 0.5).abs() <= 4.0 * f64::EPSILON * m.max(1.0) {
+/// 4e15 (where the product has no fraction left to look at), NaN and infinities go to the
+/// formatter. The sign is kept as the formatter keeps it: −4e-7 and −0.0 print as `-0.000000`.
+pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
+    const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+    let m = x.abs() * POW10[decimals];
+    // NaN and infinities too (both fail `is_finite`).
+    if !m.is_finite() || m >= 4.0e15 {
         let _ = write!(out, "{x:.decimals$}");
         return;
     }
-    let n = r as u64;
-    let p = 10u64.pow(decimals as u32);
-    if x.is_sign_negative() {
-        out.push('-');
+    let whole = m as u64;
+    let frac = m - whole as f64;
+    if (frac - 0.5).abs() <= 4.0 * f64::EPSILON * m.max(1.0) {
+        let _ = write!(out, "{x:.decimals$}");
+        return;
     }
-    let (int, fraction) = (n / p, n % p);
-    let mut digits = [0u8; 20];
-    let mut len = 0;
-    let mut i = int;
+    let mut n = if frac > 0.5 { whole + 1 } else { whole };
+    // Digits from the right: the decimals, the point, the integer part, the sign.
+    let mut buf = [0u8; 32];
+    let mut i = buf.len();
+    for _ in 0..decimals {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+    }
+    if decimals > 0 {
+        i -= 1;
+        buf[i] = b'.';
+    }
     loop {
-        digits[len] = b'0' + (i % 10) as u8;
-        len += 1;
-        i /= 10;
-        if i == 0 {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
             break;
         }
     }
-    for k in (0..len).rev() {
-        out.push(digits[k] as char);
+    if x.is_sign_negative() {
+        i -= 1;
+        buf[i] = b'-';
     }
-    if decimals > 0 {
-        out.push('.');
-        let mut f = fraction;
-        let mut digits = [b'0'; 9];
-        for k in (0..decimals).rev() {
-            digits[k] = b'0' + (f % 10) as u8;
-            f /= 10;
-        }
-        for d in &digits[..decimals] {
-            out.push(*d as char);
-        }
-    }
+    out.extend_from_slice(&buf[i..]);
 }
 
 impl<W: Write> TrajectoryWriter<W> {
@@ -92,12 +88,11 @@ impl<W: Write> TrajectoryWriter<W> {
         Ok(Self {
             out,
             last_psi: None,
-            line: String::with_capacity(512),
+            line: Vec::with_capacity(512),
         })
     }
 
     pub fn write_row(&mut self, sim: &Simulation) -> io::Result<()> {
-        use std::fmt::Write as _;
         let b = &sim.state.body;
         let e = b.euler();
         let psi = match self.last_psi {
@@ -119,11 +114,11 @@ impl<W: Write> TrajectoryWriter<W> {
         for x in [
             p.x, p.y, p.z, e.roll, e.pitch, psi, v.x, v.y, v.z, w.x, w.y, w.z,
         ] {
-            line.push(',');
+            line.push(b',');
             push_fixed(line, x, 6);
         }
         for c in sim.commands().iter().take(sim.vehicle.actuators.len()) {
-            line.push(',');
+            line.push(b',');
             push_fixed(line, *c, 6);
         }
         let env = &sim.vehicle.environment;
@@ -134,18 +129,18 @@ impl<W: Write> TrajectoryWriter<W> {
         let r = crate::math::quat_to_matrix(&b.attitude);
         let (wind_speed, wind_angle) = crate::physics::wind_load::relative_wind(b, &r, env);
         for x in [env.surface_elevation, current.x, current.y, wind_speed] {
-            line.push(',');
+            line.push(b',');
             push_fixed(line, x, 6);
         }
-        line.push(',');
+        line.push(b',');
         push_fixed(line, wind_angle.to_degrees(), 3);
-        line.push(',');
+        line.push(b',');
         for (i, f) in sim.faults().active().enumerate() {
             let sep = if i == 0 { "" } else { ";" };
             let _ = write!(line, "{sep}{}:{}", f.target, f.kind_text());
         }
-        line.push('\n');
-        self.out.write_all(line.as_bytes())
+        line.push(b'\n');
+        self.out.write_all(line)
     }
 
     pub fn flush(&mut self) -> io::Result<()> {
@@ -197,12 +192,13 @@ mod tests {
             cases.push((k as f64 + 0.5) * 1e-6);
             cases.push(k as f64 * 1e-3 + 0.0005);
         }
-        let mut out = String::new();
+        let mut out = Vec::new();
         for x in cases {
             for d in [0, 3, 6] {
                 out.clear();
                 push_fixed(&mut out, x, d);
-                assert_eq!(out, format!("{x:.d$}"), "{x:e} with {d} decimals");
+                let text = String::from_utf8(out.clone()).unwrap();
+                assert_eq!(text, format!("{x:.d$}"), "{x:e} with {d} decimals");
             }
         }
     }

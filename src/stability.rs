@@ -348,7 +348,7 @@ impl StepAdvice {
 /// The largest "nice" step not above `us` µs: 1, 2, 2.5, 4 or 5 × 10^k, in whole µs (so 2.5
 /// only from 25 µs up); 1 µs, the shortest step there is, for anything shorter.
 pub fn nice_step_us(us: f64) -> u64 {
-    if !(us >= 1.0) {
+    if us.is_nan() || us < 1.0 {
         return 1;
     }
     // A bound within rounding below a nice value is that value (τ/5 of a 0.1 s lag may

@@ -15,7 +15,9 @@ row every 20 ms (as Python stores every step), start-up, vehicle loading and out
 and, from its summary line, its step loop alone.
 
 The ratio is Python's loop over marine-sitl's whole process: the conservative one. Each time is
-the best of --repeat runs (a shared machine is noisy; the best is the least disturbed).
+the best of --repeat runs (a shared machine is noisy; the best is the least disturbed), in wall
+time and in CPU time (user + system: Python's loop by time.process_time, the process by its
+rusage), which a machine busy with other work disturbs much less.
 Not used by `cargo test`. Needs numpy (and PVS: --pvs or $PVS_DIR, its checkout; its `src/`
 goes on sys.path, or install it with `pip install -e DIR`, e.g. into a venv).
 
@@ -64,7 +66,7 @@ def pvs_loop(make_vehicle, u_control):
     nu = np.array(vehicle.nu, float)
     u_actual = np.array(vehicle.u_actual, float)
     data = np.empty((N + 1, 12 + 2 * vehicle.dimU))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for i in range(N + 1):
         data[i, 0:6] = eta
         data[i, 6:12] = nu
@@ -72,7 +74,7 @@ def pvs_loop(make_vehicle, u_control):
         data[i, 12 + vehicle.dimU :] = u_actual
         [nu, u_actual] = vehicle.dynamics(eta, nu, u_actual, u_control, H)
         eta = attitudeEuler(eta, nu, H)
-    return time.perf_counter() - start, data[N]
+    return time.perf_counter() - start, time.process_time() - cpu, data[N]
 
 
 def pvs_stock(make_vehicle):
@@ -109,18 +111,30 @@ def shaft_speed_max(vehicle_file, actuator):
 
 
 def marine_sitl(binary, args, out_csv):
-    """Wall time of one whole `simulate` process, and its summary's loop steps/s."""
+    """Wall and CPU time of one whole `simulate` process, its summary's loop steps/s, its steps
+    and step (µs), and its stderr."""
     env = dict(os.environ, MARINE_SITL_SUMMARY="1")
     cmd = [str(binary), "simulate", *args, "--duration", str(DURATION), "--every", str(H)]
     cmd += ["--out", str(out_csv)]
     start = time.perf_counter()
-    p = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+    p = subprocess.Popen(
+        cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    stdout, stderr = p.communicate()
     took = time.perf_counter() - start
+    # The child's own CPU time (communicate() reaped it; its rusage went to RUSAGE_CHILDREN).
     if p.returncode != 0:
-        raise SystemExit(f"bench_vs_python: {' '.join(cmd)} failed:\n{p.stderr}")
-    speed = re.search(r"speed\s+(\d+) steps/s", p.stdout)
-    steps = re.search(r"in (\d+) steps of (\d+) µs", p.stdout)
-    return took, float(speed.group(1)), int(steps.group(1)), int(steps.group(2)), p.stderr.strip()
+        raise SystemExit(f"bench_vs_python: {' '.join(cmd)} failed:\n{stderr}")
+    speed = re.search(r"speed\s+(\d+) steps/s", stdout)
+    steps = re.search(r"in (\d+) steps of (\d+) µs", stdout)
+    return took, float(speed.group(1)), int(steps.group(1)), int(steps.group(2)), stderr.strip()
+
+
+def children_cpu():
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def main():
@@ -170,32 +184,45 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for name, make, u, ref, args in cases:
             py = [pvs_loop(make, u) for _ in range(a.repeat)]
-            py_loop = min(t for t, _ in py)
-            last = py[0][1]
+            py_loop = min(t for t, _, _ in py)
+            py_cpu = min(c for _, c, _ in py)
+            last = py[0][2]
             # The same scenario as the reference: its u at 100 s, reproduced.
             u_ref = reference_row(ref, DURATION)["u"]
             if abs(last[6] - u_ref) > 1e-9 * max(1.0, abs(u_ref)):
                 print(f"  warning: Python's u(100 s) {last[6]} is not the reference's {u_ref}")
             py_stock = min(pvs_stock(make) for _ in range(max(1, a.repeat // 3)))
-            runs = [marine_sitl(a.binary, args, Path(tmp) / f"{name}.csv") for _ in range(a.repeat)]
+            runs, cpus = [], []
+            for _ in range(a.repeat):
+                before = children_cpu()
+                runs.append(marine_sitl(a.binary, args, Path(tmp) / f"{name}.csv"))
+                cpus.append(children_cpu() - before)
             ours = min(r[0] for r in runs)
+            ours_cpu = min(cpus)
             loop_speed = max(r[1] for r in runs)
             steps, dt_us = runs[0][2], runs[0][3]
             ours_loop = steps / loop_speed
             ratio, loop_ratio = py_loop / ours, py_loop / ours_loop
-            ratios.append((name, ratio))
+            cpu_ratio = py_cpu / ours_cpu
+            ratios.append((name, ratio, cpu_ratio))
             print(
                 f"{name:9} {py_loop * 1e3:9.1f} ms {py_stock * 1e3:10.1f} ms "
                 f"{ours * 1e3:9.2f} ms {ours_loop * 1e3:8.2f} ms {steps:5} × {dt_us / 1e3:g} ms"
                 f" {ratio:7.0f}× {loop_ratio:10.0f}×"
+            )
+            print(
+                f"  CPU time: Python's loop {py_cpu * 1e3:.1f} ms, marine-sitl's process "
+                f"{ours_cpu * 1e3:.2f} ms: {cpu_ratio:.0f}×"
             )
             print(f"  marine-sitl: {runs[0][4]}")
     print(
         "ratio: Python's loop / marine-sitl's whole process (start-up, loading, CSV included); "
         "loop ratio: loop against loop"
     )
-    worst = min(r for _, r in ratios)
-    print(f"slowest ratio {worst:.0f}× ({'meets' if worst >= 100 else 'BELOW'} the 100× target)")
+    for label, k in (("wall", 1), ("CPU", 2)):
+        worst = min(r[k] for r in ratios)
+        verdict = "meets" if worst >= 100 else "BELOW"
+        print(f"slowest {label}-time ratio {worst:.0f}× ({verdict} the 100× target)")
 
 
 if __name__ == "__main__":
