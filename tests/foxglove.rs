@@ -439,14 +439,21 @@ fn simulate_records_every_channel_at_its_rate() {
     let track = &entity("trajectory").lines[0].points;
     assert!(track.len() > 10);
     let end = track.last().unwrap();
-    assert_eq!(
-        [end.x, end.y, end.z],
-        [
-            last["x"].as_f64().unwrap(),
-            last["y"].as_f64().unwrap(),
-            last["z"].as_f64().unwrap()
-        ]
-    );
+    // The same position, to the last bit but one: the /state JSON is read back by serde_json's
+    // default parser, which is not correctly rounded (no `float_roundtrip`) and may land an ulp
+    // off what was written (at 20 ms steps it does for this y).
+    let state_end = [
+        last["x"].as_f64().unwrap(),
+        last["y"].as_f64().unwrap(),
+        last["z"].as_f64().unwrap(),
+    ];
+    for (a, b) in [end.x, end.y, end.z].iter().zip(state_end) {
+        assert!(
+            (a - b).abs() <= 4.0 * f64::EPSILON * b.abs().max(1.0),
+            "trajectory end {:?} against the last /state {state_end:?}",
+            [end.x, end.y, end.z]
+        );
+    }
     let plane_z = |id: &str| {
         let e = entity(id);
         assert_eq!(e.frame_id, "ned");
