@@ -19,6 +19,59 @@ use std::io::{self, Write};
 pub struct TrajectoryWriter<W: Write> {
     out: W,
     last_psi: Option<f64>,
+    /// The row being formatted (reused: the step loop allocates nothing).
+    line: Vec<u8>,
+}
+
+/// Appends `x` with `decimals` decimals (≤ 9), exactly as `format!("{x:.decimals$}")` writes
+/// it, but without the general float formatter, which is exact at any magnitude and so several
+/// times slower than a row of a CSV can afford.
+///
+/// x·10^d is rounded to an integer when that is unambiguous: 10^d is exact in binary, so
+/// fl(x·10^d) is within half an ulp of the true product, and when its fraction is further than
+/// an ulp or so from ½ its rounding is the true product's. Ties within that, magnitudes above
+/// 4e15 (where the product has no fraction left to look at), NaN and infinities go to the
+/// formatter. The sign is kept as the formatter keeps it: −4e-7 and −0.0 print as `-0.000000`.
+pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
+    const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+    let m = x.abs() * POW10[decimals];
+    // NaN and infinities too (both fail `is_finite`).
+    if !m.is_finite() || m >= 4.0e15 {
+        let _ = write!(out, "{x:.decimals$}");
+        return;
+    }
+    let whole = m as u64;
+    let frac = m - whole as f64;
+    if (frac - 0.5).abs() <= 4.0 * f64::EPSILON * m.max(1.0) {
+        let _ = write!(out, "{x:.decimals$}");
+        return;
+    }
+    let mut n = if frac > 0.5 { whole + 1 } else { whole };
+    // Digits from the right: the decimals, the point, the integer part, the sign.
+    let mut buf = [0u8; 32];
+    let mut i = buf.len();
+    for _ in 0..decimals {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+    }
+    if decimals > 0 {
+        i -= 1;
+        buf[i] = b'.';
+    }
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    if x.is_sign_negative() {
+        i -= 1;
+        buf[i] = b'-';
+    }
+    out.extend_from_slice(&buf[i..]);
 }
 
 impl<W: Write> TrajectoryWriter<W> {
@@ -35,6 +88,7 @@ impl<W: Write> TrajectoryWriter<W> {
         Ok(Self {
             out,
             last_psi: None,
+            line: Vec::with_capacity(512),
         })
     }
 
@@ -49,25 +103,23 @@ impl<W: Write> TrajectoryWriter<W> {
         let p = &b.position_ned;
         let v = &b.velocity_body;
         let w = &b.rates_body;
-        write!(
-            self.out,
-            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
-            sim.time_us as f64 * 1e-6,
-            p.x,
-            p.y,
-            p.z,
-            e.roll,
-            e.pitch,
-            psi,
-            v.x,
-            v.y,
-            v.z,
-            w.x,
-            w.y,
-            w.z
-        )?;
+        // The row is formatted into a buffer kept from row to row, then written at once: with
+        // a row every step, `write!` of each number through the BufWriter cost more than the
+        // step itself.
+        let line = &mut self.line;
+        line.clear();
+        // The time from the integer µs clock, exactly: t = 12.345678 s has six decimals.
+        let t = sim.time_us;
+        let _ = write!(line, "{}.{:06}", t / 1_000_000, t % 1_000_000);
+        for x in [
+            p.x, p.y, p.z, e.roll, e.pitch, psi, v.x, v.y, v.z, w.x, w.y, w.z,
+        ] {
+            line.push(b',');
+            push_fixed(line, x, 6);
+        }
         for c in sim.commands().iter().take(sim.vehicle.actuators.len()) {
-            write!(self.out, ",{c:.6}")?;
+            line.push(b',');
+            push_fixed(line, *c, 6);
         }
         let env = &sim.vehicle.environment;
         let current = match sim.sea() {
@@ -76,24 +128,78 @@ impl<W: Write> TrajectoryWriter<W> {
         };
         let r = crate::math::quat_to_matrix(&b.attitude);
         let (wind_speed, wind_angle) = crate::physics::wind_load::relative_wind(b, &r, env);
-        write!(
-            self.out,
-            ",{:.6},{:.6},{:.6},{:.6},{:.3}",
-            env.surface_elevation,
-            current.x,
-            current.y,
-            wind_speed,
-            wind_angle.to_degrees()
-        )?;
-        write!(self.out, ",")?;
+        for x in [env.surface_elevation, current.x, current.y, wind_speed] {
+            line.push(b',');
+            push_fixed(line, x, 6);
+        }
+        line.push(b',');
+        push_fixed(line, wind_angle.to_degrees(), 3);
+        line.push(b',');
         for (i, f) in sim.faults().active().enumerate() {
             let sep = if i == 0 { "" } else { ";" };
-            write!(self.out, "{sep}{}:{}", f.target, f.kind_text())?;
+            let _ = write!(line, "{sep}{}:{}", f.target, f.kind_text());
         }
-        writeln!(self.out)
+        line.push(b'\n');
+        self.out.write_all(line)
     }
 
     pub fn flush(&mut self) -> io::Result<()> {
         self.out.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::push_fixed;
+
+    #[test]
+    fn fixed_decimals_are_what_the_formatter_writes() {
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            0.1234565,
+            0.0000005,
+            -0.0000004,
+            -0.0000005,
+            2.5e-7,
+            123456.789012345,
+            -98765.4321,
+            1e9,
+            1e15,
+            1e300,
+            -1e-300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.1 + 0.2,
+            294.520_67,
+            1.0000005,
+            2.0000015,
+        ];
+        // And a deterministic spread over magnitudes and signs, ties included (k/2·10⁻⁶).
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for k in 0..200_000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let mantissa = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let exponent = (x % 24) as i32 - 12;
+            let sign = if x & 1 == 0 { 1.0 } else { -1.0 };
+            cases.push(sign * mantissa * 10f64.powi(exponent));
+            cases.push((k as f64 + 0.5) * 1e-6);
+            cases.push(k as f64 * 1e-3 + 0.0005);
+        }
+        let mut out = Vec::new();
+        for x in cases {
+            for d in [0, 3, 6] {
+                out.clear();
+                push_fixed(&mut out, x, d);
+                let text = String::from_utf8(out.clone()).unwrap();
+                assert_eq!(text, format!("{x:.d$}"), "{x:e} with {d} decimals");
+            }
+        }
     }
 }
