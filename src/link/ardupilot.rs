@@ -18,6 +18,8 @@ use std::fmt::Write as _;
 use std::io;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// 16-channel packet: `u16 magic, u16 frame_rate, u32 frame_count, u16 pwm[16]` (40 bytes).
@@ -390,5 +392,48 @@ impl ArduPilotServer {
             self.poll(sim, Duration::from_millis(50))?;
         }
         Ok(())
+    }
+}
+
+/// A server for one simulation on a thread of its own, until it is finished (or dropped):
+/// what the bench, its benchmarks and the tests play a scripted ArduPilot against.
+pub struct ArduPilotThread {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<io::Result<(Simulation, ArduPilotLink)>>>,
+}
+
+impl ArduPilotThread {
+    /// Binds `addr` (port 0 for a free one) and serves `sim` there.
+    pub fn start(mut sim: Simulation, addr: impl ToSocketAddrs) -> io::Result<Self> {
+        let mut server = ArduPilotServer::bind(addr)?;
+        let addr = server.local_addr()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::spawn(move || {
+            server.serve_until(&mut sim, &flag)?;
+            Ok((sim, server.link))
+        });
+        Ok(Self {
+            addr,
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// Stops serving (within 50 ms) and hands back the simulation and the link.
+    pub fn finish(mut self) -> io::Result<(Simulation, ArduPilotLink)> {
+        self.stop.store(true, Ordering::Relaxed);
+        let handle = self.handle.take().expect("joined only here");
+        handle
+            .join()
+            .unwrap_or_else(|_| Err(io::Error::other("the ArduPilot server thread panicked")))
+    }
+}
+
+impl Drop for ArduPilotThread {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
     }
 }

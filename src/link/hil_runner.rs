@@ -8,10 +8,13 @@
 //! peer is connected; without a peer (a TCP server waiting) the simulation holds still.
 
 use super::hil::{HilSession, SENSOR_STEP_US};
-use super::transport::{Received, Transport};
+use super::transport::{LinkSpec, Received, Transport};
 use crate::sim::Simulation;
 use std::io;
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use std::time::Duration;
 use tokio::time::Instant;
 
@@ -157,4 +160,78 @@ pub async fn serve(
         }
     }
     Ok(())
+}
+
+/// The link served on a thread of its own (a tokio current-thread runtime, as `run --link
+/// mavlink:…` serves it), until it is finished (or dropped): what the bench, its benchmarks
+/// and the tests play a scripted PX4 against.
+pub struct HilThread {
+    /// Where it listens (`None` for a link that only sends, or a serial port).
+    pub addr: Option<SocketAddr>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<io::Result<(Simulation, HilSession)>>>,
+}
+
+impl HilThread {
+    /// Opens `spec` (port 0 for a free one) and serves `sim` there; an error opening it is
+    /// returned here.
+    pub fn start(
+        mut sim: Simulation,
+        mut session: HilSession,
+        spec: LinkSpec,
+        clock: ClockOptions,
+    ) -> io::Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let handle = std::thread::spawn(move || {
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            runtime.block_on(async {
+                let mut transport = match Transport::open(&spec).await {
+                    Ok(t) => t,
+                    Err(e) => {
+                        let _ = tx.send(Err(io::Error::new(e.kind(), e.to_string())));
+                        return Err(e);
+                    }
+                };
+                let _ = tx.send(Ok(transport.local_addr()));
+                serve(
+                    &mut transport,
+                    &mut sim,
+                    &mut session,
+                    clock,
+                    &flag,
+                    |_, _, _| {},
+                )
+                .await
+            })?;
+            Ok((sim, session))
+        });
+        let addr = rx
+            .recv()
+            .map_err(|_| io::Error::other("the HIL link thread ended before it opened"))??;
+        Ok(Self {
+            addr,
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// Stops serving (within the lockstep timeout, or 100 ms without a peer) and hands back
+    /// the simulation and the session.
+    pub fn finish(mut self) -> io::Result<(Simulation, HilSession)> {
+        self.stop.store(true, Ordering::Relaxed);
+        let handle = self.handle.take().expect("joined only here");
+        handle
+            .join()
+            .unwrap_or_else(|_| Err(io::Error::other("the HIL link thread panicked")))
+    }
+}
+
+impl Drop for HilThread {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
 }

@@ -228,38 +228,23 @@ pub fn ap_field(reply: &str, key: &str) -> Vec<f64> {
 /// An ArduPilot JSON server for a vehicle, in its own thread on a free loopback port.
 pub struct Server {
     pub addr: SocketAddr,
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    handle: Option<std::thread::JoinHandle<(Simulation, marine_sitl::link::ardupilot::LinkStats)>>,
+    thread: marine_sitl::link::ardupilot::ArduPilotThread,
 }
 
 impl Server {
     pub fn start(vehicle: &str, start_depth: Option<f64>) -> Server {
-        let mut sim = Simulation::new(load_at(vehicle, start_depth), 1000);
-        let mut server =
-            marine_sitl::link::ardupilot::ArduPilotServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let flag = stop.clone();
-        let handle = std::thread::spawn(move || {
-            server.serve_until(&mut sim, &flag).unwrap();
-            (sim, server.link.stats.clone())
-        });
+        let sim = Simulation::new(load_at(vehicle, start_depth), 1000);
+        let thread =
+            marine_sitl::link::ardupilot::ArduPilotThread::start(sim, "127.0.0.1:0").unwrap();
         Server {
-            addr,
-            stop,
-            handle: Some(handle),
+            addr: thread.addr,
+            thread,
         }
     }
 
-    pub fn finish(mut self) -> (Simulation, marine_sitl::link::ardupilot::LinkStats) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        self.handle.take().unwrap().join().unwrap()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    pub fn finish(self) -> (Simulation, marine_sitl::link::ardupilot::LinkStats) {
+        let (sim, link) = self.thread.finish().unwrap();
+        (sim, link.stats)
     }
 }
 
@@ -276,61 +261,27 @@ pub fn address_in(line: &str) -> std::net::SocketAddr {
 pub struct HilRun {
     /// Where it listens (None for a link that only sends).
     pub addr: Option<SocketAddr>,
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    handle: Option<std::thread::JoinHandle<(Simulation, marine_sitl::link::hil::HilStats)>>,
+    thread: marine_sitl::link::hil_runner::HilThread,
 }
 
 impl HilRun {
     pub fn start(
-        mut sim: Simulation,
-        mut session: marine_sitl::link::hil::HilSession,
+        sim: Simulation,
+        session: marine_sitl::link::hil::HilSession,
         spec: marine_sitl::link::transport::LinkSpec,
         clock: marine_sitl::link::hil_runner::ClockOptions,
     ) -> HilRun {
-        use std::sync::atomic::AtomicBool;
-        let stop = std::sync::Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let (tx, rx) = std::sync::mpsc::channel();
-        let handle = std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
-                .unwrap();
-            rt.block_on(async {
-                let mut transport = marine_sitl::link::transport::Transport::open(&spec)
-                    .await
-                    .unwrap();
-                tx.send(transport.local_addr()).unwrap();
-                marine_sitl::link::hil_runner::serve(
-                    &mut transport,
-                    &mut sim,
-                    &mut session,
-                    clock,
-                    &flag,
-                    |_, _, _| {},
-                )
-                .await
-                .unwrap();
-            });
-            (sim, session.stats)
-        });
-        let addr = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+        let thread =
+            marine_sitl::link::hil_runner::HilThread::start(sim, session, spec, clock).unwrap();
         HilRun {
-            addr,
-            stop,
-            handle: Some(handle),
+            addr: thread.addr,
+            thread,
         }
     }
 
     /// Stops the link and hands back the simulation and the link's counters.
-    pub fn finish(mut self) -> (Simulation, marine_sitl::link::hil::HilStats) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        self.handle.take().unwrap().join().unwrap()
-    }
-}
-
-impl Drop for HilRun {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    pub fn finish(self) -> (Simulation, marine_sitl::link::hil::HilStats) {
+        let (sim, session) = self.thread.finish().unwrap();
+        (sim, session.stats)
     }
 }
