@@ -5,6 +5,7 @@
 //! `ARCHITECTURE.md` for the map of the modules and the rules between them.
 
 pub mod actuators;
+pub mod bench;
 pub mod blow_up;
 pub mod cli;
 pub mod config;

@@ -1,25 +1,30 @@
-//! `marine-sitl bench`: how fast the physics steps and the ArduPilot lockstep turns over on
-//! this machine. Build with `--release`; compare with the floors in `tools/bench_vs_floor.sh`.
+//! `marine-sitl bench`: how fast the physics steps and the links turn over on this machine,
+//! each against its floor measured in the same run (shared machines are noisy: read the
+//! ratios). The timed pieces are `crate::bench`'s, which the criterion benchmarks in
+//! `benches/` time too. Build with `--release`.
 
 use super::CliError;
+use crate::bench::floor::floor;
+use crate::bench::loopback::{Echo, ScriptedArduPilot, ScriptedPx4};
+use crate::bench::{
+    ardupilot_lockstep, driven, floor_applies, hil_lockstep, mean_us, mid_controls, mid_pwm,
+    try_mean_us, vehicle_files, ARDUPILOT_FRAME_RATE,
+};
 use crate::config::load_vehicle;
-use crate::link::ardupilot::{encode_servo_packet, ArduPilotServer};
 use crate::sim::Simulation;
 use clap::Args;
-use std::net::UdpSocket;
-use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::collections::BTreeMap;
+use std::io;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// Vehicle files to time (default: every file in params/vehicles/).
     pub vehicles: Vec<PathBuf>,
-    /// Simulated seconds per vehicle.
+    /// Simulated seconds per vehicle (and as many floor steps).
     #[arg(long, default_value_t = 60.0)]
     pub seconds: f64,
-    /// ArduPilot lockstep frames to exchange over loopback (0 to skip).
+    /// Round trips to time on each link and its floor over loopback (0 to skip).
     #[arg(long, default_value_t = 20_000)]
     pub frames: u32,
 }
@@ -28,58 +33,131 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     let mut files = args.vehicles.clone();
     if files.is_empty() {
         let dir = PathBuf::from("params/vehicles");
-        let entries = std::fs::read_dir(&dir).map_err(|source| CliError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-        files = entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-            .collect();
-        files.sort();
+        files = vehicle_files(&dir).map_err(|source| CliError::Io { path: dir, source })?;
+    }
+    if files.is_empty() {
+        return Err(CliError::Usage("no vehicle files to time".into()));
     }
     if cfg!(debug_assertions) {
         println!(
             "note: a debug build; run `cargo run --release -- bench` for numbers worth comparing"
         );
     }
-    println!(
-        "{:<22} {:>12} {:>12} {:>14}",
-        "vehicle", "steps/s", "µs/step", "× real time"
-    );
-    for f in &files {
-        let vehicle = load_vehicle(f)?;
-        let mut sim = Simulation::new(vehicle, 1000);
-        for i in 0..sim.vehicle.actuators.len() {
-            sim.set_command(i, 0.5);
-        }
-        let steps = (args.seconds * 1000.0).round().max(1.0) as u64;
-        let start = Instant::now();
-        for _ in 0..steps {
-            sim.step();
-        }
-        let el = start.elapsed().as_secs_f64();
-        println!(
-            "{:<22} {:>12.0} {:>12.3} {:>14.0}",
-            sim.vehicle.name,
-            steps as f64 / el,
-            el * 1e6 / steps as f64,
-            args.seconds / el
-        );
-    }
+    steps(&files, args.seconds)?;
     sea_cost(&files, args.seconds)?;
     if args.frames > 0 {
         let path = files
             .iter()
             .find(|p| p.ends_with("bluerov2.toml"))
-            .cloned()
-            .unwrap_or_else(|| files[0].clone());
-        let frames = lockstep_frames_per_second(&path, args.frames)?;
+            .unwrap_or(&files[0]);
+        round_trips(path, args.frames)?;
+    }
+    Ok(())
+}
+
+/// Each vehicle's step under mid commands, and the hand-written floor with as many
+/// thrusters (timed once per count, right after the first vehicle that has it).
+fn steps(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
+    let steps = (seconds * 1000.0).round().max(1.0) as u64;
+    let warmup = (steps / 20).max(1);
+    println!(
+        "{:<22} {:>10} {:>12} {:>16} {:>8}",
+        "vehicle", "µs/step", "× real time", "floor µs (thr.)", "ratio"
+    );
+    let mut floors: BTreeMap<usize, f64> = BTreeMap::new();
+    for f in files {
+        let mut sim = driven(load_vehicle(f)?);
+        let us = mean_us(warmup, steps, || sim.step());
+        let n = sim.vehicle.actuators.len();
+        let floor_us = if floor_applies(&sim.vehicle) {
+            match floors.get(&n) {
+                Some(&us) => Some(us),
+                None => floor(n).map(|mut fl| {
+                    let us = mean_us(warmup, steps, || fl.step());
+                    floors.insert(n, us);
+                    us
+                }),
+            }
+        } else {
+            None
+        };
+        let (floor_col, ratio_col) = match floor_us {
+            Some(fl) => (format!("{fl:.3} ({n})"), format!("{:.2}", us / fl)),
+            None => ("—".to_string(), "—".to_string()),
+        };
         println!(
-            "\nArduPilot JSON lockstep over loopback ({}): {frames:.0} frames/s",
-            path.display()
+            "{:<22} {:>10.3} {:>12.0} {:>16} {:>8}",
+            sim.vehicle.name,
+            us,
+            1000.0 / us,
+            floor_col,
+            ratio_col
         );
     }
+    Ok(())
+}
+
+/// The two links' lockstep round trips with a scripted autopilot, each against a server
+/// that answers at once on the same transport, timed one after the other.
+fn round_trips(path: &Path, frames: u32) -> Result<(), CliError> {
+    let io_err = |source: io::Error| CliError::Io {
+        path: PathBuf::from("127.0.0.1"),
+        source,
+    };
+    let vehicle = load_vehicle(path)?;
+    let (n, warmup) = (u64::from(frames), u64::from(frames / 20).max(100));
+    let ap_time = |client: &mut ScriptedArduPilot| {
+        try_mean_us(warmup, n, || client.round_trip().map(|_| ())).map_err(io_err)
+    };
+    let px4_time =
+        |client: &mut ScriptedPx4| try_mean_us(warmup, n, || client.round_trip().map(|_| ()));
+
+    let echo = Echo::udp().map_err(io_err)?;
+    let udp_floor = ap_time(
+        &mut ScriptedArduPilot::new(echo.addr, ARDUPILOT_FRAME_RATE, &mid_pwm(&vehicle))
+            .map_err(io_err)?,
+    )?;
+    drop(echo);
+    let (server, mut client) = ardupilot_lockstep(vehicle.clone()).map_err(io_err)?;
+    let udp = ap_time(&mut client)?;
+    server.finish().map_err(io_err)?;
+
+    let echo = Echo::tcp_hil_sensor().map_err(io_err)?;
+    let mut floor_client =
+        ScriptedPx4::connect(echo.addr, mid_controls(&vehicle)).map_err(io_err)?;
+    let tcp_floor = px4_time(&mut floor_client).map_err(io_err)?;
+    drop(floor_client);
+    drop(echo);
+    let (server, mut client) = hil_lockstep(vehicle.clone()).map_err(io_err)?;
+    let tcp = px4_time(&mut client).map_err(io_err)?;
+    drop(client);
+    server.finish().map_err(io_err)?;
+
+    println!(
+        "
+{:<40} {:>10} {:>10} {:>10} {:>8}",
+        format!("lockstep round trip ({})", vehicle.name),
+        "µs/frame",
+        "frames/s",
+        "floor µs",
+        "ratio"
+    );
+    for (name, us, floor_us) in [
+        ("ArduPilot JSON over UDP (1 frame)", udp, udp_floor),
+        ("MAVLink HIL over TCP (4 ms of steps)", tcp, tcp_floor),
+    ] {
+        println!(
+            "{:<40} {:>10.2} {:>10.0} {:>10.2} {:>8.2}",
+            name,
+            us,
+            1e6 / us,
+            floor_us,
+            us / floor_us
+        );
+    }
+    println!(
+        "(floors: an instant answer on the same transport; the scripted autopilot is the same)"
+    );
     Ok(())
 }
 
@@ -124,16 +202,7 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
         seed: 1,
     };
     let steps = (seconds * 1000.0).round().max(1.0) as u64;
-    let time = |sim: &mut Simulation| {
-        for i in 0..sim.vehicle.actuators.len() {
-            sim.set_command(i, 0.5);
-        }
-        let start = Instant::now();
-        for _ in 0..steps {
-            sim.step();
-        }
-        start.elapsed().as_secs_f64() * 1e6 / steps as f64
-    };
+    let time = |sim: &mut Simulation| mean_us((steps / 20).max(1), steps, || sim.step());
     println!(
         "\n{:<22} {:>12} {:>12} {:>8}  (100 wave components, wind, current)",
         "in a sea", "calm µs", "sea µs", "ratio"
@@ -152,8 +221,8 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
                 yaw_deg: None,
             });
         }
-        let mut calm = Simulation::new(vehicle.clone(), 1000);
-        let mut wavy = Simulation::new(vehicle, 1000);
+        let mut calm = driven(vehicle.clone());
+        let mut wavy = driven(vehicle);
         let mut spec = sea.clone();
         if name.starts_with("bluerov2") {
             spec.wind = None;
@@ -169,39 +238,4 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
         );
     }
     Ok(())
-}
-
-/// Plays ArduPilot's side against an in-process server: one packet, wait for its reply.
-fn lockstep_frames_per_second(path: &std::path::Path, frames: u32) -> Result<f64, CliError> {
-    let io = |source| CliError::Io {
-        path: PathBuf::from("127.0.0.1"),
-        source,
-    };
-    let mut sim = Simulation::new(load_vehicle(path)?, 1000);
-    let mut server = ArduPilotServer::bind("127.0.0.1:0").map_err(io)?;
-    let addr = server.local_addr().map_err(io)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let handle = std::thread::spawn(move || server.serve_until(&mut sim, &flag));
-    let client = UdpSocket::bind("127.0.0.1:0").map_err(io)?;
-    client
-        .set_read_timeout(Some(Duration::from_secs(2)))
-        .map_err(io)?;
-    let mut buf = [0u8; 2048];
-    let pwm = [1500u16; 16];
-    let warmup = 100;
-    let mut start = Instant::now();
-    for f in 0..frames + warmup {
-        if f == warmup {
-            start = Instant::now();
-        }
-        client
-            .send_to(&encode_servo_packet(1200, f, &pwm), addr)
-            .map_err(io)?;
-        client.recv_from(&mut buf).map_err(io)?;
-    }
-    let rate = f64::from(frames) / start.elapsed().as_secs_f64();
-    stop.store(true, Ordering::Relaxed);
-    let _ = handle.join();
-    Ok(rate)
 }
