@@ -115,16 +115,8 @@ pub fn hil_lockstep(vehicle: Vehicle) -> io::Result<(HilThread, ScriptedPx4)> {
     Ok((server, client))
 }
 
-/// The mean wall time of one call of `f` (µs) over `n` calls, after `warmup` untimed ones.
-pub fn mean_us(warmup: u64, n: u64, mut f: impl FnMut()) -> f64 {
-    try_mean_us(warmup, n, || {
-        f();
-        Ok::<(), std::convert::Infallible>(())
-    })
-    .unwrap_or_else(|e| match e {})
-}
-
-/// [`mean_us`] of a call that can fail: the first error ends the timing.
+/// The mean wall time of one call of `f` (µs) over `n` calls, after `warmup` untimed ones;
+/// the first error ends the timing.
 pub fn try_mean_us<E>(warmup: u64, n: u64, mut f: impl FnMut() -> Result<(), E>) -> Result<f64, E> {
     for _ in 0..warmup {
         f()?;
@@ -134,4 +126,54 @@ pub fn try_mean_us<E>(warmup: u64, n: u64, mut f: impl FnMut() -> Result<(), E>)
         f()?;
     }
     Ok(start.elapsed().as_secs_f64() * 1e6 / n.max(1) as f64)
+}
+
+/// Times `a` and `b` in `rounds` alternating rounds of `n` calls each (after `warmup` calls
+/// of each) and gives each one's best round, as the mean of a call (µs). On a shared machine
+/// the load changes within a run: alternating exposes both to the same load, so that their
+/// ratio holds, and the best round is the least disturbed one.
+pub fn compare_us<E>(
+    rounds: u32,
+    warmup: u64,
+    n: u64,
+    mut a: impl FnMut() -> Result<(), E>,
+    mut b: impl FnMut() -> Result<(), E>,
+) -> Result<(f64, f64), E> {
+    let (mut best_a, mut best_b) = (f64::INFINITY, f64::INFINITY);
+    for round in 0..rounds.max(1) {
+        let w = if round == 0 { warmup } else { 0 };
+        best_a = best_a.min(try_mean_us(w, n, &mut a)?);
+        best_b = best_b.min(try_mean_us(w, n, &mut b)?);
+    }
+    Ok((best_a, best_b))
+}
+
+/// [`compare_us`] for calls that cannot fail.
+pub fn compare_infallible_us(
+    rounds: u32,
+    warmup: u64,
+    n: u64,
+    mut a: impl FnMut(),
+    mut b: impl FnMut(),
+) -> (f64, f64) {
+    compare_us(
+        rounds,
+        warmup,
+        n,
+        || {
+            a();
+            Ok::<(), std::convert::Infallible>(())
+        },
+        || {
+            b();
+            Ok(())
+        },
+    )
+    .unwrap_or_else(|e| match e {})
+}
+
+/// The best of `rounds` rounds of `n` calls (after `warmup`), as the mean of a call (µs):
+/// [`compare_us`] with nothing to compare with.
+pub fn best_us(rounds: u32, warmup: u64, n: u64, mut f: impl FnMut()) -> f64 {
+    compare_infallible_us(rounds, warmup, n, &mut f, || {}).0
 }

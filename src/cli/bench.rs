@@ -7,13 +7,11 @@ use super::CliError;
 use crate::bench::floor::floor;
 use crate::bench::loopback::{Echo, ScriptedArduPilot, ScriptedPx4};
 use crate::bench::{
-    ardupilot_lockstep, driven, floor_applies, hil_lockstep, mean_us, mid_controls, mid_pwm,
-    try_mean_us, vehicle_files, ARDUPILOT_FRAME_RATE,
+    ardupilot_lockstep, best_us, compare_infallible_us, compare_us, driven, floor_applies,
+    hil_lockstep, mid_controls, mid_pwm, vehicle_files, ARDUPILOT_FRAME_RATE,
 };
 use crate::config::load_vehicle;
-use crate::sim::Simulation;
 use clap::Args;
-use std::collections::BTreeMap;
 use std::io;
 use std::path::{Path, PathBuf};
 
@@ -55,87 +53,96 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Each vehicle's step under mid commands, and the hand-written floor with as many
-/// thrusters (timed once per count, right after the first vehicle that has it).
+/// Rounds each timing is split into, alternating with its floor: see [`compare_us`].
+const ROUNDS: u32 = 5;
+
+/// Each vehicle's step under mid commands, alternating with the hand-written floor with as
+/// many thrusters.
 fn steps(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
-    let steps = (seconds * 1000.0).round().max(1.0) as u64;
-    let warmup = (steps / 20).max(1);
+    let steps = (seconds * 1000.0 / f64::from(ROUNDS)).round().max(1.0) as u64;
+    let warmup = (steps / 10).max(1);
     println!(
         "{:<22} {:>10} {:>12} {:>16} {:>8}",
         "vehicle", "µs/step", "× real time", "floor µs (thr.)", "ratio"
     );
-    let mut floors: BTreeMap<usize, f64> = BTreeMap::new();
     for f in files {
         let mut sim = driven(load_vehicle(f)?);
-        let us = mean_us(warmup, steps, || sim.step());
         let n = sim.vehicle.actuators.len();
-        let floor_us = if floor_applies(&sim.vehicle) {
-            match floors.get(&n) {
-                Some(&us) => Some(us),
-                None => floor(n).map(|mut fl| {
-                    let us = mean_us(warmup, steps, || fl.step());
-                    floors.insert(n, us);
-                    us
-                }),
+        let floor_for = floor_applies(&sim.vehicle).then(|| floor(n)).flatten();
+        let (us, floor_us) = match floor_for {
+            Some(mut fl) => {
+                let (us, fl_us) =
+                    compare_infallible_us(ROUNDS, warmup, steps, || sim.step(), || fl.step());
+                (us, Some(fl_us))
             }
-        } else {
-            None
+            None => (best_us(ROUNDS, warmup, steps, || sim.step()), None),
         };
         let (floor_col, ratio_col) = match floor_us {
             Some(fl) => (format!("{fl:.3} ({n})"), format!("{:.2}", us / fl)),
             None => ("—".to_string(), "—".to_string()),
         };
         println!(
-            "{:<22} {:>10.3} {:>12.0} {:>16} {:>8}",
+            "{:<22} {:>10.3} {:>12.0} {:>16} {:>8}{}",
             sim.vehicle.name,
             us,
             1000.0 / us,
             floor_col,
-            ratio_col
+            ratio_col,
+            if sim.blow_up().is_some() {
+                "  (blew up: not a step's time)"
+            } else {
+                ""
+            }
         );
     }
+    println!("(best of {ROUNDS} rounds, each alternating with its floor)");
     Ok(())
 }
 
-/// The two links' lockstep round trips with a scripted autopilot, each against a server
-/// that answers at once on the same transport, timed one after the other.
+/// The two links' lockstep round trips with a scripted autopilot, each alternating with a
+/// server that answers at once on the same transport.
 fn round_trips(path: &Path, frames: u32) -> Result<(), CliError> {
     let io_err = |source: io::Error| CliError::Io {
         path: PathBuf::from("127.0.0.1"),
         source,
     };
     let vehicle = load_vehicle(path)?;
-    let (n, warmup) = (u64::from(frames), u64::from(frames / 20).max(100));
-    let ap_time = |client: &mut ScriptedArduPilot| {
-        try_mean_us(warmup, n, || client.round_trip().map(|_| ())).map_err(io_err)
-    };
-    let px4_time =
-        |client: &mut ScriptedPx4| try_mean_us(warmup, n, || client.round_trip().map(|_| ()));
+    let n = u64::from(frames / ROUNDS).max(1);
+    let warmup = (n / 10).max(100);
 
     let echo = Echo::udp().map_err(io_err)?;
-    let udp_floor = ap_time(
-        &mut ScriptedArduPilot::new(echo.addr, ARDUPILOT_FRAME_RATE, &mid_pwm(&vehicle))
-            .map_err(io_err)?,
-    )?;
-    drop(echo);
+    let mut floor_client =
+        ScriptedArduPilot::new(echo.addr, ARDUPILOT_FRAME_RATE, &mid_pwm(&vehicle))
+            .map_err(io_err)?;
     let (server, mut client) = ardupilot_lockstep(vehicle.clone()).map_err(io_err)?;
-    let udp = ap_time(&mut client)?;
+    let (udp, udp_floor) = compare_us(
+        ROUNDS,
+        warmup,
+        n,
+        || client.round_trip().map(|_| ()),
+        || floor_client.round_trip().map(|_| ()),
+    )
+    .map_err(io_err)?;
+    drop(echo);
     server.finish().map_err(io_err)?;
 
     let echo = Echo::tcp_hil_sensor().map_err(io_err)?;
     let mut floor_client =
         ScriptedPx4::connect(echo.addr, mid_controls(&vehicle)).map_err(io_err)?;
-    let tcp_floor = px4_time(&mut floor_client).map_err(io_err)?;
-    drop(floor_client);
-    drop(echo);
     let (server, mut client) = hil_lockstep(vehicle.clone()).map_err(io_err)?;
-    let tcp = px4_time(&mut client).map_err(io_err)?;
-    drop(client);
+    let (tcp, tcp_floor) = compare_us(
+        ROUNDS,
+        warmup,
+        n,
+        || client.round_trip().map(|_| ()),
+        || floor_client.round_trip().map(|_| ()),
+    )
+    .map_err(io_err)?;
+    drop((floor_client, echo, client));
     server.finish().map_err(io_err)?;
 
     println!(
-        "
-{:<40} {:>10} {:>10} {:>10} {:>8}",
+        "\n{:<40} {:>10} {:>10} {:>10} {:>8}",
         format!("lockstep round trip ({})", vehicle.name),
         "µs/frame",
         "frames/s",
@@ -156,7 +163,7 @@ fn round_trips(path: &Path, frames: u32) -> Result<(), CliError> {
         );
     }
     println!(
-        "(floors: an instant answer on the same transport; the scripted autopilot is the same)"
+        "(floors: an instant answer on the same transport to the same scripted autopilot; best of {ROUNDS} rounds, alternating)"
     );
     Ok(())
 }
@@ -201,8 +208,7 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
         }),
         seed: 1,
     };
-    let steps = (seconds * 1000.0).round().max(1.0) as u64;
-    let time = |sim: &mut Simulation| mean_us((steps / 20).max(1), steps, || sim.step());
+    let steps = (seconds * 1000.0 / f64::from(ROUNDS)).round().max(1.0) as u64;
     println!(
         "\n{:<22} {:>12} {:>12} {:>8}  (100 wave components, wind, current)",
         "in a sea", "calm µs", "sea µs", "ratio"
@@ -228,7 +234,13 @@ fn sea_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
             spec.wind = None;
         }
         wavy.set_sea(spec);
-        let (c, w) = (time(&mut calm), time(&mut wavy));
+        let (c, w) = compare_infallible_us(
+            ROUNDS,
+            (steps / 10).max(1),
+            steps,
+            || calm.step(),
+            || wavy.step(),
+        );
         println!(
             "{:<22} {:>12.3} {:>12.3} {:>8.2}",
             calm.vehicle.name,
