@@ -269,6 +269,8 @@ mod tests {
     /// with %.17g; `cc -O2`, without `-march=native`, whose fused multiply-adds change the
     /// last digits): the port is the same arithmetic.
     #[test]
+    // As the C program printed them: %.17g gives back the same f64.
+    #[allow(clippy::excessive_precision)]
     fn the_port_steps_as_the_c_floor_does() {
         let c = [
             1.5572064337012739,
