@@ -249,8 +249,9 @@ impl Simulation {
         self.update_sea(t_us, h);
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
+        let thrust = vehicle.step_thrust(&drive);
         let mut next = rk4_step_raw(&self.state, h, |s| {
-            vehicle.derivative(s, &drive, external).0
+            vehicle.derivative_in_step(s, &drive, external, Some(&thrust)).0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
@@ -314,7 +315,7 @@ impl Simulation {
 
     /// The vehicle as sensors and logs see it now.
     pub fn kinematics(&self) -> Kinematics {
-        let (d, eval) = self
+        let (d, submerged_fraction) = self
             .vehicle
             .derivative(&self.state, &self.drive(), &self.external_wrench);
         let b = &self.state.body;
@@ -336,7 +337,7 @@ impl Simulation {
             rates_body: b.rates_body,
             acceleration_body,
             specific_force_body: acceleration_body - gravity_body,
-            submerged_fraction: eval.submerged_fraction,
+            submerged_fraction,
         }
     }
 }

@@ -221,7 +221,7 @@ fn check_seafloor(
     };
     let r = crate::math::quat_to_matrix(&s.attitude);
     let lowest = body
-        .contact
+        .contact()
         .points
         .iter()
         .map(|p| (r * p).z)

@@ -2,16 +2,17 @@
 //! address it, all built from one vehicle file.
 
 use crate::actuators::{
-    immersion, Actuator, Battery, FlowContext, PerActuator, PwmMap, MAX_ACTUATORS,
+    immersion, Actuator, ActuatorKind, Battery, FlowContext, PerActuator, PwmMap,
+    IMMERSION_BAND_M, MAX_ACTUATORS,
 };
 use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::GeoPoint;
 use crate::math::{quat_derivative, quat_to_matrix};
 use crate::physics::integrator::Integrable;
-use crate::physics::marine::{Flow, MarineEval};
+use crate::physics::marine::Flow;
 use crate::physics::wheeled::{Joints, WheeledRobot, MAX_JOINTS};
 use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody, Restoring};
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{SMatrix, SVector, Vector3, Vector6};
 
 /// One servo channel → one actuator, with the PWM mapping the link uses for it.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,6 +71,38 @@ pub struct Drive {
     pub gains: PerActuator,
     pub voltage: f64,
     pub current: f64,
+}
+
+/// A step's table thrusters as one matrix. A table thruster's force is its state (its thrust)
+/// along a body-fixed direction at a body-fixed point, so the wrench of all of them is
+/// `columns · x` with column i = gain_i·[d_i; r_i × d_i] — formed once a step, where the gains
+/// are fixed, and applied at each RK4 stage to that stage's thrusts, while each thruster is
+/// fully under water. (A propeller's or a fin's force depends on the flow: those are
+/// evaluated one by one at every stage.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepThrust {
+    columns: SMatrix<f64, 6, MAX_ACTUATORS>,
+    /// Which actuators the matrix holds (bit i for actuator i).
+    members: u32,
+    /// The farthest of them from the CO (m).
+    reach: f64,
+}
+
+// `StepThrust::members` has a bit per actuator.
+const _: () = assert!(MAX_ACTUATORS <= 32);
+
+impl StepThrust {
+    /// True where every member is fully under water (or the craft cannot breach: a surface
+    /// craft's thrusters stay at their draft), so their immersion is 1 at this state.
+    fn applies(&self, s: &SimState, env: &Environment, can_breach: bool) -> bool {
+        !can_breach
+            || s.body.position_ned.z + env.surface_elevation - self.reach
+                >= IMMERSION_BAND_M / 2.0
+    }
+
+    fn wrench(&self, s: &SimState) -> Vector6<f64> {
+        self.columns * SVector::<f64, MAX_ACTUATORS>::from(s.actuators)
+    }
 }
 
 /// The integrated state: the body, one state per actuator, and a wheeled robot's joints.
@@ -203,20 +236,46 @@ impl Vehicle {
     /// Each actuator's force is scaled by its gain in `drive` (1, or a fault's efficiency).
     pub fn actuator_wrench(&self, body: &MarineBody, s: &SimState, drive: &Drive) -> Vector6<f64> {
         let flow = body.flow(&s.body, &self.environment);
-        self.actuator_wrench_in(body, s, &flow, drive)
+        self.actuator_wrench_in(body, s, &flow, drive, None)
     }
 
-    /// [`Self::actuator_wrench`] with the state's [`Flow`] already at hand.
+    /// [`Self::actuator_wrench`] with the state's [`Flow`] already at hand, and the step's
+    /// [`StepThrust`] if the integrator has one.
     fn actuator_wrench_in(
         &self,
         body: &MarineBody,
         s: &SimState,
         flow: &Flow,
         drive: &Drive,
+        step_thrust: Option<&StepThrust>,
     ) -> Vector6<f64> {
-        let mut tau = Vector6::zeros();
-        self.each_actuator_wrench(body, s, flow, drive, |_, wrench| tau += wrench);
+        let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
+        let (mut tau, summed) = match step_thrust {
+            Some(t) if t.applies(s, &self.environment, can_breach) => (t.wrench(s), t.members),
+            _ => (Vector6::zeros(), 0),
+        };
+        self.each_actuator_wrench(body, s, flow, drive, summed, |_, wrench| tau += wrench);
         tau
+    }
+
+    /// The table thrusters of a step under `drive` as one matrix (see [`StepThrust`]).
+    pub fn step_thrust(&self, drive: &Drive) -> StepThrust {
+        let mut t = StepThrust {
+            columns: SMatrix::zeros(),
+            members: 0,
+            reach: 0.0,
+        };
+        for (i, a) in self.actuators.iter().enumerate() {
+            if let ActuatorKind::TableThruster(thruster) = &a.kind {
+                if drive.gains[i] != 0.0 {
+                    t.columns
+                        .set_column(i, &(thruster.wrench(1.0) * drive.gains[i]));
+                    t.members |= 1 << i;
+                    t.reach = t.reach.max(thruster.position.norm());
+                }
+            }
+        }
+        t
     }
 
     /// Each actuator's generalised force at a state (at CO, body axes), one by one: the terms
@@ -230,18 +289,20 @@ impl Vehicle {
     ) -> [Vector6<f64>; MAX_ACTUATORS] {
         let mut out = [Vector6::zeros(); MAX_ACTUATORS];
         let flow = body.flow(&s.body, &self.environment);
-        self.each_actuator_wrench(body, s, &flow, drive, |i, wrench| out[i] = wrench);
+        self.each_actuator_wrench(body, s, &flow, drive, 0, |i, wrench| out[i] = wrench);
         out
     }
 
     // One body of code for the sum the integrator uses and the terms a viewer draws, so the
-    // two cannot disagree.
+    // two cannot disagree. The actuators in `summed` (bit i for actuator i) are left out:
+    // the caller has their sum.
     fn each_actuator_wrench(
         &self,
         body: &MarineBody,
         s: &SimState,
         flow: &Flow,
         drive: &Drive,
+        summed: u32,
         mut each: impl FnMut(usize, Vector6<f64>),
     ) {
         let r = &flow.r;
@@ -259,7 +320,7 @@ impl Vehicle {
             .zip(&drive.gains)
             .enumerate()
         {
-            if *gain == 0.0 {
+            if *gain == 0.0 || summed & (1 << i) != 0 {
                 continue;
             }
             let wrench = a.wrench(*x, &ctx) * *gain;
@@ -287,13 +348,25 @@ impl Vehicle {
     }
 
     /// The full derivative under what the actuators are given and an external body wrench
-    /// (the wrench acts on marine craft only: a wheeled robot moves with its wheels).
+    /// (the wrench acts on marine craft only: a wheeled robot moves with its wheels), and the
+    /// hull's submerged fraction (0 for a wheeled robot).
     pub fn derivative(
         &self,
         s: &SimState,
         drive: &Drive,
         external: &Vector6<f64>,
-    ) -> (SimDerivative, MarineEval) {
+    ) -> (SimDerivative, f64) {
+        self.derivative_in_step(s, drive, external, None)
+    }
+
+    /// [`Self::derivative`] at a stage of an RK4 step that began with `step_thrust`.
+    pub fn derivative_in_step(
+        &self,
+        s: &SimState,
+        drive: &Drive,
+        external: &Vector6<f64>,
+        step_thrust: Option<&StepThrust>,
+    ) -> (SimDerivative, f64) {
         let mut actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
             actuators[i] = a.state_rate(s.actuators[i], drive.targets[i]);
@@ -301,7 +374,8 @@ impl Vehicle {
         match &self.dynamics {
             Dynamics::Marine(body) => {
                 let flow = body.flow(&s.body, &self.environment);
-                let tau = external + self.actuator_wrench_in(body, s, &flow, drive);
+                let tau =
+                    external + self.actuator_wrench_in(body, s, &flow, drive, step_thrust);
                 let eval = body.evaluate_in(&s.body, &flow, &tau, &self.environment);
                 (
                     SimDerivative {
@@ -309,17 +383,13 @@ impl Vehicle {
                         actuators,
                         joints: [0.0; MAX_JOINTS],
                     },
-                    eval,
+                    eval.submerged_fraction,
                 )
             }
             Dynamics::Wheeled(robot) => {
-                let derivative = wheeled_derivative(robot, s, &drive.commands, actuators);
                 (
-                    derivative,
-                    MarineEval {
-                        derivative: derivative.body,
-                        submerged_fraction: 0.0,
-                    },
+                    wheeled_derivative(robot, s, &drive.commands, actuators),
+                    0.0,
                 )
             }
         }

@@ -33,6 +33,33 @@ pub struct TableThruster {
     /// The PWM the table is indexed by for a normalised command.
     pub table_pwm: PwmMap,
     pub time_constant: f64,
+    /// [d; r × d], the wrench of one newton of thrust (kept: the thrust is the state, and this
+    /// part of its wrench never changes).
+    unit_wrench: Vector6<f64>,
+}
+
+impl TableThruster {
+    pub fn new(
+        position: Vector3<f64>,
+        direction: Unit<Vector3<f64>>,
+        table: Arc<ThrusterTable>,
+        table_pwm: PwmMap,
+        time_constant: f64,
+    ) -> Self {
+        Self {
+            unit_wrench: wrench_at(direction.as_ref(), &position),
+            position,
+            direction,
+            table,
+            table_pwm,
+            time_constant,
+        }
+    }
+
+    /// Its generalised force (at CO, body axes) at a thrust (N).
+    pub fn wrench(&self, thrust: f64) -> Vector6<f64> {
+        self.unit_wrench * thrust
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -132,9 +159,7 @@ impl Actuator {
     /// Generalised force on the body (at CO, body axes) at the given state.
     pub fn wrench(&self, state: f64, ctx: &FlowContext) -> Vector6<f64> {
         match &self.kind {
-            ActuatorKind::TableThruster(t) => {
-                wrench_at(&(t.direction.as_ref() * state), &t.position)
-            }
+            ActuatorKind::TableThruster(t) => t.wrench(state),
             ActuatorKind::Propeller(p) => {
                 let (thrust, torque) =
                     p.thrust_torque(state, ctx.velocity_r.norm(), ctx.water_density);

@@ -15,6 +15,8 @@ use crate::link::transport::LinkSpec;
 use crate::sensors::SensorSuite;
 use crate::sim::{Simulation, DEFAULT_DT_US};
 use crate::vehicle::{Dynamics, Vehicle};
+use crate::physics::Restoring;
+use crate::start::Start;
 use loopback::{ScriptedArduPilot, ScriptedPx4};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -43,8 +45,30 @@ pub fn floor_applies(vehicle: &Vehicle) -> bool {
     matches!(vehicle.dynamics, Dynamics::Marine(_)) && !vehicle.actuators.is_empty()
 }
 
-/// The vehicle at 1 kHz with every actuator at [`MID_COMMAND`].
-pub fn driven(vehicle: Vehicle) -> Simulation {
+/// Where a marine craft is timed: in open water, as the floor is (a seafloor this deep that
+/// no run of the bench reaches), and a submerged one this far down, where it works (at the
+/// surface its thrusters' immersion is part of every evaluation; on the seafloor, the contact
+/// points are).
+pub const OPEN_WATER_DEPTH_M: f64 = 10_000.0;
+pub const SUBMERGED_START_DEPTH_M: f64 = 10.0;
+
+/// The vehicle at 1 kHz with every actuator at [`MID_COMMAND`]; a marine craft in open water,
+/// a submerged one [`SUBMERGED_START_DEPTH_M`] down.
+pub fn driven(mut vehicle: Vehicle) -> Simulation {
+    if let Dynamics::Marine(body) = &vehicle.dynamics {
+        let submerged = matches!(body.restoring, Restoring::Submerged { .. });
+        vehicle.environment.seafloor_depth = OPEN_WATER_DEPTH_M;
+        if submerged {
+            let start = Start {
+                north: 0.0,
+                east: 0.0,
+                down: SUBMERGED_START_DEPTH_M,
+                yaw_deg: None,
+            };
+            // Nothing refuses a start 10 m down in 10 km of water.
+            let _ = vehicle.place(&start);
+        }
+    }
     let mut sim = Simulation::new(vehicle, DEFAULT_DT_US);
     for i in 0..sim.vehicle.actuators.len() {
         sim.set_command(i, MID_COMMAND);

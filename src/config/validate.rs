@@ -531,12 +531,12 @@ fn build_body(
     let heave_mass = body.m_total[(2, 2)];
     let omega = 2.0 * std::f64::consts::PI * 4.0;
     let n = points.len() as f64;
-    body.contact = SeafloorContact {
+    body.set_contact(SeafloorContact {
         stiffness: heave_mass * omega * omega / n,
         damping: 2.0 * heave_mass * omega / n,
         friction: 0.5,
         points,
-    };
+    });
 
     if !hy.added_mass_coriolis_zeroed.is_empty() {
         let mut mask = Matrix6::from_element(1.0);
@@ -673,14 +673,14 @@ fn build_actuators(
                         loaded
                     }
                 };
-                ActuatorKind::TableThruster(TableThruster {
+                ActuatorKind::TableThruster(TableThruster::new(
                     position,
-                    direction: c.unit(&format!("{key}.direction"), t.direction)?,
+                    c.unit(&format!("{key}.direction"), t.direction)?,
                     table,
                     // The table is indexed by the ESC's pulse width: 1100/1500/1900.
-                    table_pwm: PwmMap::default(),
+                    PwmMap::default(),
                     time_constant,
-                })
+                ))
             }
             ActuatorModel::Propeller(p) => {
                 ActuatorKind::Propeller(build_propeller(c, &key, p, position, time_constant)?)

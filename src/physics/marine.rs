@@ -56,6 +56,14 @@ pub struct SeafloorContact {
     pub friction: f64,
 }
 
+impl SeafloorContact {
+    /// The farthest point from the CO (m): none can touch while the CO is higher than this
+    /// above the seafloor.
+    pub fn reach(&self) -> f64 {
+        self.points.iter().map(|p| p.norm()).fold(0.0, f64::max)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarineBody {
     pub mass: f64,
@@ -79,7 +87,11 @@ pub struct MarineBody {
     pub cross_flow: Option<CrossFlowDrag>,
     pub hull_lift_drag: Option<HullLiftDrag>,
     pub restoring: Restoring,
-    pub contact: SeafloorContact,
+    /// Set through [`Self::set_contact`], which keeps its reach.
+    contact: SeafloorContact,
+    /// [`SeafloorContact::reach`], kept: the contact is skipped while the body is higher
+    /// than that above the seafloor.
+    contact_reach: f64,
     /// Wind on the topsides (surface craft whose file gives it).
     pub wind_load: Option<WindLoad>,
     /// A surface craft's waterplane (length, beam, m): the span over which it feels the wave
@@ -140,10 +152,21 @@ impl MarineBody {
             cross_flow: None,
             hull_lift_drag: None,
             restoring,
+            contact_reach: contact.reach(),
             contact,
             wind_load: None,
             waterplane: None,
         })
+    }
+
+    /// The seafloor contact points.
+    pub fn contact(&self) -> &SeafloorContact {
+        &self.contact
+    }
+
+    pub fn set_contact(&mut self, contact: SeafloorContact) {
+        self.contact_reach = contact.reach();
+        self.contact = contact;
     }
 
     /// Weight W = m·g (N).
@@ -249,6 +272,9 @@ impl MarineBody {
     /// Seafloor reaction at the contact points (+τ side).
     fn contact_force(&self, s: &BodyState, r: &Matrix3<f64>, env: &Environment) -> Vector6<f64> {
         let mut tau = Vector6::zeros();
+        if s.position_ned.z + self.contact_reach < env.seafloor_depth {
+            return tau;
+        }
         let c = &self.contact;
         for p in &c.points {
             let p_ned = s.position_ned + r * p;
@@ -311,8 +337,13 @@ impl MarineBody {
         // ρ∇·a back at the centre of buoyancy — all of it for a submerged body, the horizontal
         // part for a surface craft (whose vertical part is the hydrostatics about the wave
         // surface above). The added mass acts on ν̇_r: its share of the wave force is there.
-        let a_c = r.transpose() * env.water_acceleration_ned;
-        if a_c != Vector3::zeros() {
+        let accelerating = env.water_acceleration_ned != Vector3::zeros();
+        let a_c = if accelerating {
+            r.transpose() * env.water_acceleration_ned
+        } else {
+            Vector3::zeros()
+        };
+        if accelerating {
             rhs -= self.m_rb.fixed_columns::<3>(0) * a_c;
             rhs += match self.restoring {
                 Restoring::Submerged { .. } => {

@@ -719,7 +719,7 @@ impl Hull {
                     .iter()
                     .filter_map(|a| a.position().copied())
                     .collect();
-                points.extend(body.contact.points.iter().copied());
+                points.extend(body.contact().points.iter().copied());
                 let strip_length = body.cross_flow.map_or(0.0, |c| c.length);
                 let submerged_height = match body.restoring {
                     crate::physics::Restoring::Submerged { height } => height,
