@@ -251,7 +251,9 @@ impl Simulation {
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         let thrust = vehicle.step_thrust(&drive);
         let mut next = rk4_step_raw(&self.state, h, |s| {
-            vehicle.derivative_in_step(s, &drive, external, Some(&thrust)).0
+            vehicle
+                .derivative_in_step(s, &drive, external, Some(&thrust))
+                .0
         });
         if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
             // The body's velocity is the wheels' twist, exactly: no drift between the two.
@@ -315,9 +317,9 @@ impl Simulation {
 
     /// The vehicle as sensors and logs see it now.
     pub fn kinematics(&self) -> Kinematics {
-        let (d, submerged_fraction) = self
-            .vehicle
-            .derivative(&self.state, &self.drive(), &self.external_wrench);
+        let (d, submerged_fraction) =
+            self.vehicle
+                .derivative(&self.state, &self.drive(), &self.external_wrench);
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
         let mut acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);

@@ -1,9 +1,10 @@
 //! A vehicle ready to simulate: its body, its actuators, its environment and how the links
 //! address it, all built from one vehicle file.
 
+use crate::actuators::thruster_table::{GridPoint, ThrusterTable};
 use crate::actuators::{
-    immersion, Actuator, ActuatorKind, Battery, FlowContext, PerActuator, PwmMap,
-    IMMERSION_BAND_M, MAX_ACTUATORS,
+    immersion, Actuator, ActuatorKind, Battery, FlowContext, PerActuator, PwmMap, IMMERSION_BAND_M,
+    MAX_ACTUATORS,
 };
 use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::GeoPoint;
@@ -96,12 +97,38 @@ impl StepThrust {
     /// craft's thrusters stay at their draft), so their immersion is 1 at this state.
     fn applies(&self, s: &SimState, env: &Environment, can_breach: bool) -> bool {
         !can_breach
-            || s.body.position_ned.z + env.surface_elevation - self.reach
-                >= IMMERSION_BAND_M / 2.0
+            || s.body.position_ned.z + env.surface_elevation - self.reach >= IMMERSION_BAND_M / 2.0
     }
 
     fn wrench(&self, s: &SimState) -> Vector6<f64> {
         self.columns * SVector::<f64, MAX_ACTUATORS>::from(s.actuators)
+    }
+}
+
+/// A voltage's place on the voltage grid of the thruster tables, found once for all the
+/// thrusters that share a table (they are looked up one after the other).
+struct VoltagePoint<'a> {
+    voltage: f64,
+    last: Option<(&'a ThrusterTable, GridPoint)>,
+}
+
+impl<'a> VoltagePoint<'a> {
+    fn new(voltage: f64) -> Self {
+        Self {
+            voltage,
+            last: None,
+        }
+    }
+
+    fn on(&mut self, table: &'a ThrusterTable) -> GridPoint {
+        match self.last {
+            Some((t, p)) if std::ptr::eq(t, table) => p,
+            _ => {
+                let p = table.voltage_point(self.voltage);
+                self.last = Some((table, p));
+                p
+            }
+        }
     }
 }
 
@@ -193,16 +220,33 @@ impl Vehicle {
     /// `used_ah` has been drawn from the battery. Without a battery: the fixed voltage, and
     /// no current counted.
     pub fn electrical(&self, commands: &PerActuator, used_ah: f64) -> (f64, f64) {
+        self.electrical_at(&self.pwm_points(commands), used_ah)
+    }
+
+    /// Each table thruster's place on its table's PWM grid under the commands: found once a
+    /// step for both its current and its thrust (the lookups were a quarter of a step).
+    fn pwm_points(&self, commands: &PerActuator) -> [GridPoint; MAX_ACTUATORS] {
+        let mut points = [GridPoint::default(); MAX_ACTUATORS];
+        for ((a, c), p) in self.actuators.iter().zip(commands).zip(&mut points) {
+            if let ActuatorKind::TableThruster(t) = &a.kind {
+                *p = t.table.pwm_point(t.table_pwm.to_pwm(*c));
+            }
+        }
+        points
+    }
+
+    fn electrical_at(&self, pwm_points: &[GridPoint; MAX_ACTUATORS], used_ah: f64) -> (f64, f64) {
         match &self.battery {
             None => (self.fixed_voltage, 0.0),
             Some(b) => {
                 let ocv = b.open_circuit_voltage_after(used_ah);
-                let current: f64 = self
-                    .actuators
-                    .iter()
-                    .zip(commands.iter())
-                    .map(|(a, c)| a.current(*c, ocv))
-                    .sum();
+                let mut at = VoltagePoint::new(ocv);
+                let mut current = 0.0;
+                for (a, p) in self.actuators.iter().zip(pwm_points) {
+                    if let ActuatorKind::TableThruster(t) = &a.kind {
+                        current += t.table.current_at(*p, at.on(&t.table));
+                    }
+                }
                 (b.terminal_voltage(used_ah, current), current)
             }
         }
@@ -211,10 +255,19 @@ impl Vehicle {
     /// What the actuators are given for one step under these commands, with nothing wrong:
     /// each force at full gain.
     pub fn drive(&self, commands: &PerActuator, used_ah: f64) -> Drive {
-        let (voltage, current) = self.electrical(commands, used_ah);
+        let pwm_points = self.pwm_points(commands);
+        let (voltage, current) = self.electrical_at(&pwm_points, used_ah);
+        let mut at = VoltagePoint::new(voltage);
+        let mut targets = [0.0; MAX_ACTUATORS];
+        for (i, a) in self.actuators.iter().enumerate() {
+            targets[i] = match &a.kind {
+                ActuatorKind::TableThruster(t) => t.table.thrust_at(pwm_points[i], at.on(&t.table)),
+                _ => a.target(commands[i], voltage),
+            };
+        }
         Drive {
             commands: *commands,
-            targets: self.actuator_targets(commands, voltage),
+            targets,
             gains: [1.0; MAX_ACTUATORS],
             voltage,
             current,
@@ -271,7 +324,7 @@ impl Vehicle {
                     t.columns
                         .set_column(i, &(thruster.wrench(1.0) * drive.gains[i]));
                     t.members |= 1 << i;
-                    t.reach = t.reach.max(thruster.position.norm());
+                    t.reach = t.reach.max(thruster.reach);
                 }
             }
         }
@@ -338,15 +391,6 @@ impl Vehicle {
         }
     }
 
-    /// Each actuator's target under the commands (see [`Actuator::target`]).
-    pub fn actuator_targets(&self, commands: &PerActuator, voltage: f64) -> PerActuator {
-        let mut targets = [0.0; MAX_ACTUATORS];
-        for (i, a) in self.actuators.iter().enumerate() {
-            targets[i] = a.target(commands[i], voltage);
-        }
-        targets
-    }
-
     /// The full derivative under what the actuators are given and an external body wrench
     /// (the wrench acts on marine craft only: a wheeled robot moves with its wheels), and the
     /// hull's submerged fraction (0 for a wheeled robot).
@@ -374,8 +418,7 @@ impl Vehicle {
         match &self.dynamics {
             Dynamics::Marine(body) => {
                 let flow = body.flow(&s.body, &self.environment);
-                let tau =
-                    external + self.actuator_wrench_in(body, s, &flow, drive, step_thrust);
+                let tau = external + self.actuator_wrench_in(body, s, &flow, drive, step_thrust);
                 let eval = body.evaluate_in(&s.body, &flow, &tau, &self.environment);
                 (
                     SimDerivative {
@@ -386,12 +429,10 @@ impl Vehicle {
                     eval.submerged_fraction,
                 )
             }
-            Dynamics::Wheeled(robot) => {
-                (
-                    wheeled_derivative(robot, s, &drive.commands, actuators),
-                    0.0,
-                )
-            }
+            Dynamics::Wheeled(robot) => (
+                wheeled_derivative(robot, s, &drive.commands, actuators),
+                0.0,
+            ),
         }
     }
 }

@@ -36,6 +36,8 @@ pub struct TableThruster {
     /// [d; r × d], the wrench of one newton of thrust (kept: the thrust is the state, and this
     /// part of its wrench never changes).
     unit_wrench: Vector6<f64>,
+    /// |r|, its distance from the CO (m).
+    pub reach: f64,
 }
 
 impl TableThruster {
@@ -48,6 +50,7 @@ impl TableThruster {
     ) -> Self {
         Self {
             unit_wrench: wrench_at(direction.as_ref(), &position),
+            reach: position.norm(),
             position,
             direction,
             table,

@@ -60,9 +60,30 @@ fn even_inv_step(xs: &[f64]) -> Option<f64> {
         .then_some(1.0 / h)
 }
 
+/// Where a value falls on one of a table's grids: the interval's first index and the weight
+/// of the next point. Found once, it serves every lookup at that value (a thruster's current
+/// and its thrust at one pulse width; every thruster of a table at one voltage).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GridPoint {
+    index: usize,
+    weight: f64,
+}
+
 impl ThrusterTable {
-    fn interp(&self, grid: &[Vec<f64>], pwm_us: f64, voltage: f64) -> f64 {
-        let (pi, pt) = bracket(&self.pwm_us, self.pwm_inv_step, pwm_us);
+    /// A pulse width's place on the PWM grid.
+    pub fn pwm_point(&self, pwm_us: f64) -> GridPoint {
+        let (index, weight) = bracket(&self.pwm_us, self.pwm_inv_step, pwm_us);
+        GridPoint { index, weight }
+    }
+
+    /// A battery voltage's place on the voltage grid.
+    pub fn voltage_point(&self, voltage: f64) -> GridPoint {
+        let (index, weight) = bracket(&self.voltages, self.voltage_inv_step, voltage);
+        GridPoint { index, weight }
+    }
+
+    fn interp(grid: &[Vec<f64>], pwm: GridPoint, voltage: GridPoint) -> f64 {
+        let (pi, pt) = (pwm.index, pwm.weight);
         let at_voltage = |vi: usize| {
             let row = &grid[vi];
             if pt == 0.0 {
@@ -73,10 +94,7 @@ impl ThrusterTable {
                 row[pi] + pt * (row[pi + 1] - row[pi])
             }
         };
-        if self.voltages.len() == 1 {
-            return at_voltage(0);
-        }
-        let (vi, vt) = bracket(&self.voltages, self.voltage_inv_step, voltage);
+        let (vi, vt) = (voltage.index, voltage.weight);
         if vt == 0.0 {
             at_voltage(vi)
         } else if vt == 1.0 {
@@ -89,12 +107,22 @@ impl ThrusterTable {
 
     /// Static thrust (N) at a pulse width and battery voltage.
     pub fn thrust(&self, pwm_us: f64, voltage: f64) -> f64 {
-        self.interp(&self.thrust_n, pwm_us, voltage)
+        self.thrust_at(self.pwm_point(pwm_us), self.voltage_point(voltage))
     }
 
     /// Current drawn (A) at a pulse width and battery voltage.
     pub fn current(&self, pwm_us: f64, voltage: f64) -> f64 {
-        self.interp(&self.current_a, pwm_us, voltage)
+        self.current_at(self.pwm_point(pwm_us), self.voltage_point(voltage))
+    }
+
+    /// [`Self::thrust`] at points found before.
+    pub fn thrust_at(&self, pwm: GridPoint, voltage: GridPoint) -> f64 {
+        Self::interp(&self.thrust_n, pwm, voltage)
+    }
+
+    /// [`Self::current`] at points found before.
+    pub fn current_at(&self, pwm: GridPoint, voltage: GridPoint) -> f64 {
+        Self::interp(&self.current_a, pwm, voltage)
     }
 
     /// Reads a CSV with `#` comment lines and a header naming at least `voltage_V`, `pwm_us`,

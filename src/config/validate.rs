@@ -399,11 +399,11 @@ fn build_body(
             hy.linear_damping_decay_s_per_m[i],
         )?;
     }
-    let damping = Damping {
-        linear: d_lin,
-        quadratic: Vector6::from(hy.quadratic_damping),
-        linear_decay: Vector6::from(hy.linear_damping_decay_s_per_m),
-    };
+    let damping = Damping::new(
+        d_lin,
+        Vector6::from(hy.quadratic_damping),
+        Vector6::from(hy.linear_damping_decay_s_per_m),
+    );
 
     let restoring = match file.vehicle.kind {
         VehicleKind::Submerged | VehicleKind::Ground => {

@@ -9,14 +9,35 @@ pub struct Damping {
     pub linear: Matrix6<f64>,
     pub quadratic: Vector6<f64>,
     pub linear_decay: Vector6<f64>,
+    /// D_L is diagonal (most files give it so): six products, not thirty-six.
+    diagonal: bool,
+    /// Some DOF's linear part fades.
+    decays: bool,
 }
 
 impl Damping {
+    pub fn new(linear: Matrix6<f64>, quadratic: Vector6<f64>, linear_decay: Vector6<f64>) -> Self {
+        let diagonal = (0..6).all(|i| (0..6).all(|j| i == j || linear[(i, j)] == 0.0));
+        Self {
+            linear,
+            quadratic,
+            linear_decay,
+            diagonal,
+            decays: linear_decay.iter().any(|&k| k != 0.0),
+        }
+    }
+
     pub fn force(&self, nu_r: &Vector6<f64>, speed_r: f64) -> Vector6<f64> {
-        let mut lin = self.linear * nu_r;
-        for i in 0..6 {
-            if self.linear_decay[i] != 0.0 {
-                lin[i] *= (-self.linear_decay[i] * speed_r).exp();
+        let mut lin = if self.diagonal {
+            self.linear.diagonal().component_mul(nu_r)
+        } else {
+            self.linear * nu_r
+        };
+        if self.decays {
+            for i in 0..6 {
+                if self.linear_decay[i] != 0.0 {
+                    lin[i] *= (-self.linear_decay[i] * speed_r).exp();
+                }
             }
         }
         let quad = self
