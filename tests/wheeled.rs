@@ -437,3 +437,22 @@ fn a_rover_drives_over_mavlink_hil_with_px4_controls() {
     assert_eq!(gps_fix, Some(3), "GPS fix on land");
     assert_eq!(heartbeat_type, Some(MavType::MAV_TYPE_GROUND_ROVER));
 }
+
+#[test]
+fn the_ackermann_curvature_gives_the_mean_wheel_angle_at_every_steering_angle() {
+    let sim = drive("rover_ackermann.toml", &[], 0.0);
+    let rb = robot(&sim);
+    for i in -44..=44 {
+        let delta = f64::from(i).to_radians();
+        let k = rb.ackermann_curvature(delta);
+        let (dl, dr) = rb.ackermann_wheel_angles(k);
+        assert!(
+            ((dl + dr) / 2.0 - delta).abs() < 1e-12,
+            "at {i}°: k = {k}, wheels {dl}, {dr}"
+        );
+        assert!(
+            i == 0 || k.signum() == delta.signum(),
+            "turns the way it steers: {k}"
+        );
+    }
+}

@@ -217,26 +217,17 @@ impl WheeledRobot {
 
     /// Curvature k = 1/R (1/m, > 0 to the right) of a car whose front wheels, placed on the
     /// ICR, have the mean angle `delta`: solves (atan(Lk/(1 − kt/2)) + atan(Lk/(1 + kt/2)))/2 = δ.
+    ///
+    /// In closed form: the sum of the two arctangents is 2δ, so (tangent of a sum)
+    /// tan 2δ·(1 − c·k²) = 2L·k with c = L² + t²/4, whose root through k = 0 is
+    /// k = sin 2δ / (L·cos 2δ + √(L²·cos² 2δ + c·sin² 2δ)) (continuous through δ = 45°). It
+    /// replaced a Newton iteration of up to 60 arctangent pairs, in every twist the car's
+    /// step takes.
     pub fn ackermann_curvature(&self, delta: f64) -> f64 {
         let (l, t) = (self.wheelbase, self.track);
-        let mean = |k: f64| {
-            ((l * k / (1.0 - k * t / 2.0)).atan() + (l * k / (1.0 + k * t / 2.0)).atan()) / 2.0
-        };
-        let mut k = delta.tan() / l;
-        for _ in 0..20 {
-            let h = 1e-7;
-            let g = mean(k) - delta;
-            let dg = (mean(k + h) - mean(k - h)) / (2.0 * h);
-            if dg.abs() < 1e-12 {
-                break;
-            }
-            let step = g / dg;
-            k -= step;
-            if step.abs() < 1e-14 {
-                break;
-            }
-        }
-        k
+        let (s, co) = (2.0 * delta).sin_cos();
+        let c = l * l + t * t / 4.0;
+        s / (l * co + (l * l * co * co + c * s * s).sqrt())
     }
 
     /// Front wheel angles (left, right) of the car for a curvature, from the ICR.
