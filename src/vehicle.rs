@@ -70,6 +70,8 @@ pub struct Drive {
     pub commands: PerActuator,
     pub targets: PerActuator,
     pub gains: PerActuator,
+    /// Each actuator's [`Actuator::lag_rate`].
+    pub lag_rates: PerActuator,
     pub voltage: f64,
     pub current: f64,
 }
@@ -258,8 +260,9 @@ impl Vehicle {
         let pwm_points = self.pwm_points(commands);
         let (voltage, current) = self.electrical_at(&pwm_points, used_ah);
         let mut at = VoltagePoint::new(voltage);
-        let mut targets = [0.0; MAX_ACTUATORS];
+        let (mut targets, mut lag_rates) = ([0.0; MAX_ACTUATORS], [0.0; MAX_ACTUATORS]);
         for (i, a) in self.actuators.iter().enumerate() {
+            lag_rates[i] = a.lag_rate();
             targets[i] = match &a.kind {
                 ActuatorKind::TableThruster(t) => t.table.thrust_at(pwm_points[i], at.on(&t.table)),
                 _ => a.target(commands[i], voltage),
@@ -269,6 +272,7 @@ impl Vehicle {
             commands: *commands,
             targets,
             gains: [1.0; MAX_ACTUATORS],
+            lag_rates,
             voltage,
             current,
         }
@@ -413,7 +417,7 @@ impl Vehicle {
     ) -> (SimDerivative, f64) {
         let mut actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
-            actuators[i] = a.state_rate(s.actuators[i], drive.targets[i]);
+            actuators[i] = a.state_rate_at(s.actuators[i], drive.targets[i], drive.lag_rates[i]);
         }
         match &self.dynamics {
             Dynamics::Marine(body) => {

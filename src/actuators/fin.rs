@@ -119,10 +119,4 @@ impl Fin {
             0.01
         }
     }
-
-    /// Deflection rate towards the commanded angle: first-order lag, then the rate limit.
-    pub fn deflection_rate(&self, delta: f64, target: f64) -> f64 {
-        let tau = self.effective_time_constant();
-        ((target - delta) / tau).clamp(-self.rate_limit, self.rate_limit)
-    }
 }

@@ -144,18 +144,24 @@ impl Actuator {
         }
     }
 
+    /// 1/τ of its lag (1/s), 0 for an instant actuator: what [`Self::state_rate_at`] takes,
+    /// found once a step rather than divided by at every stage.
+    pub fn lag_rate(&self) -> f64 {
+        self.lag_time_constant().map_or(0.0, |tau| 1.0 / tau)
+    }
+
     /// Time derivative of the state towards its target.
     pub fn state_rate(&self, state: f64, target: f64) -> f64 {
+        self.state_rate_at(state, target, self.lag_rate())
+    }
+
+    /// [`Self::state_rate`] with its [`Self::lag_rate`] at hand: a first-order lag, and a
+    /// fin's rate limit after it.
+    pub fn state_rate_at(&self, state: f64, target: f64, lag_rate: f64) -> f64 {
+        let rate = (target - state) * lag_rate;
         match &self.kind {
-            ActuatorKind::Fin(f) => f.deflection_rate(state, target),
-            _ => {
-                let tau = self.time_constant();
-                if tau > 0.0 {
-                    (target - state) / tau
-                } else {
-                    0.0
-                }
-            }
+            ActuatorKind::Fin(f) => rate.clamp(-f.rate_limit, f.rate_limit),
+            _ => rate,
         }
     }
 
