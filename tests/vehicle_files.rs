@@ -256,3 +256,25 @@ fn actuator_errors_point_at_their_own_line_and_key() {
         "{e}"
     );
 }
+
+#[test]
+fn an_actuators_kind_may_come_after_its_keys_and_its_lift_be_a_table_of_its_own() {
+    // TOML tables have no order: `kind` decides the keys wherever it is written, and a fin's
+    // lift may be an inline table or a [actuators.lift] sub-table.
+    let fin_first_keys = format!(
+        "{}\n[[actuators]]\nname = \"rudder\"\nposition_m = [-0.5, 0, 0]\nhinge_axis = [0, 0, -1]\narea_m2 = 0.01\nmax_deflection_deg = 30\nkind = \"fin\"\n[actuators.lift]\ncl_alpha_per_rad = 3.0\nmodel = \"linear\"\n",
+        good()
+    );
+    let path = Path::new("params/vehicles/reordered.toml");
+    let v = build_vehicle(&parse_vehicle_str(&fin_first_keys, path).unwrap(), path).unwrap();
+    assert_eq!(v.actuators[0].name, "rudder");
+    assert_eq!(v.actuators[0].kind_name(), "fin");
+    // A wrong key in the sub-table still says its own line.
+    let bad = fin_first_keys.replace("cl_alpha_per_rad = 3.0", "cl_alpha = 3.0");
+    let e = error_of(&bad);
+    let line = bad.lines().position(|l| l.contains("cl_alpha =")).unwrap() + 1;
+    assert!(
+        e.contains(&format!("line {line}")) && e.contains("unknown field `cl_alpha`"),
+        "{e}"
+    );
+}
