@@ -442,8 +442,7 @@ impl Vehicle {
 }
 
 /// Kinematics of a wheeled robot: the body moves with the twist of its wheels; ν̇ is the
-/// twist's rate of change along the joints' motion (exact for the linear models, to 1e-7
-/// relative for the car's curvature).
+/// twist's rate of change along the joints' motion ([`WheeledRobot::twist_and_rate`]).
 fn wheeled_derivative(
     robot: &WheeledRobot,
     s: &SimState,
@@ -451,13 +450,7 @@ fn wheeled_derivative(
     actuators: PerActuator,
 ) -> SimDerivative {
     let joints_dot = robot.joint_rates(commands, &s.joints);
-    let twist = robot.twist(&s.joints);
-    let h = 1e-6;
-    let mut ahead = s.joints;
-    for (j, d) in ahead.iter_mut().zip(joints_dot.iter()) {
-        *j += d * h;
-    }
-    let twist_dot = (robot.twist(&ahead) - twist) / h;
+    let (twist, twist_dot) = robot.twist_and_rate(&s.joints, &joints_dot);
     let r = quat_to_matrix(&s.body.attitude);
     let v_body = Vector3::new(twist.x, twist.y, 0.0);
     let w_body = Vector3::new(0.0, 0.0, twist.z);

@@ -456,3 +456,40 @@ fn the_ackermann_curvature_gives_the_mean_wheel_angle_at_every_steering_angle() 
         );
     }
 }
+
+#[test]
+fn the_twist_rate_is_the_derivative_of_the_twist_for_every_wheeled_model() {
+    for file in [
+        "rover_skid.toml",
+        "rover_ackermann.toml",
+        "rover_omni3.toml",
+        "rover_mecanum.toml",
+        "rover_pseudo_omni.toml",
+    ] {
+        let sim = drive(file, &[], 0.0);
+        let rb = robot(&sim);
+        let mut j = [0.0; 8];
+        let mut rates = [0.0; 8];
+        for i in 0..8 {
+            j[i] = 0.3 + 0.1 * i as f64;
+            rates[i] = 0.7 - 0.15 * i as f64;
+        }
+        let (twist, rate) = rb.twist_and_rate(&j, &rates);
+        assert!(
+            (twist - rb.twist(&j)).norm() < 1e-12,
+            "{file}: the same twist"
+        );
+        // Central differences along the joints' motion.
+        let h = 1e-5;
+        let (mut ahead, mut behind) = (j, j);
+        for i in 0..8 {
+            ahead[i] += rates[i] * h;
+            behind[i] -= rates[i] * h;
+        }
+        let numeric = (rb.twist(&ahead) - rb.twist(&behind)) / (2.0 * h);
+        assert!(
+            (rate - numeric).norm() < 1e-7 * (1.0 + numeric.norm()),
+            "{file}: closed form {rate:?} against differences {numeric:?}"
+        );
+    }
+}

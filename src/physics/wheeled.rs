@@ -230,6 +230,18 @@ impl WheeledRobot {
         s / (l * co + (l * l * co * co + c * s * s).sqrt())
     }
 
+    /// [`Self::ackermann_curvature`] and its derivative dk/dδ (from the same closed form).
+    fn ackermann_curvature_and_slope(&self, delta: f64) -> (f64, f64) {
+        let (l, t) = (self.wheelbase, self.track);
+        let (s, co) = (2.0 * delta).sin_cos();
+        let c = l * l + t * t / 4.0;
+        let root = (l * l * co * co + c * s * s).sqrt();
+        let den = l * co + root;
+        // d(den)/dδ = −2L·sin 2δ + 2·sin 2δ·cos 2δ·(c − L²)/root
+        let den_slope = -2.0 * l * s + 2.0 * s * co * (c - l * l) / root;
+        (s / den, (2.0 * co * den - s * den_slope) / (den * den))
+    }
+
     /// Front wheel angles (left, right) of the car for a curvature, from the ICR.
     pub fn ackermann_wheel_angles(&self, k: f64) -> (f64, f64) {
         let (l, t) = (self.wheelbase, self.track);
@@ -264,6 +276,39 @@ impl WheeledRobot {
                     b[2 * i + 1] = rr * j[i] * s;
                 }
                 self.pseudo_forward * b
+            }
+        }
+    }
+
+    /// The twist and its rate of change as the joints move at `rates`, in closed form (the
+    /// linear models: the twist of the rates; the car: through dk/dδ; the steered wheels:
+    /// through each wheel's turning velocity vector).
+    pub fn twist_and_rate(&self, j: &Joints, rates: &Joints) -> (Vector3<f64>, Vector3<f64>) {
+        let rr = self.wheel_radius;
+        match self.kind {
+            WheeledKind::Unicycle | WheeledKind::Omni3 | WheeledKind::Mecanum => {
+                (self.twist(j), self.twist(rates))
+            }
+            WheeledKind::Ackermann => {
+                let (k, dk) = self.ackermann_curvature_and_slope(j[1]);
+                let (u, du) = (rr * j[0], rr * rates[0]);
+                (
+                    Vector3::new(u, 0.0, u * k),
+                    Vector3::new(du, 0.0, du * k + u * dk * rates[1]),
+                )
+            }
+            WheeledKind::PseudoOmni => {
+                let (mut b, mut db) =
+                    (SMatrix::<f64, 8, 1>::zeros(), SMatrix::<f64, 8, 1>::zeros());
+                for i in 0..4 {
+                    let (s, c) = j[4 + i].sin_cos();
+                    let (w, dw, dth) = (j[i], rates[i], rates[4 + i]);
+                    b[2 * i] = rr * w * c;
+                    b[2 * i + 1] = rr * w * s;
+                    db[2 * i] = rr * (dw * c - w * s * dth);
+                    db[2 * i + 1] = rr * (dw * s + w * c * dth);
+                }
+                (self.pseudo_forward * b, self.pseudo_forward * db)
             }
         }
     }
