@@ -216,18 +216,7 @@ fn otter_step_input_follows_the_reference_path() {
         );
     }
     let between = rms_against(&ours[1], Some(&ours[0]));
-    println!(
-        "otter step input: {} µs against {} µs, position RMS {between:.3e} m ({:.2e}% of the path; tolerance 2%)",
-        dt[1],
-        dt[0],
-        100.0 * between / path
-    );
-    assert!(
-        between < 0.02 * path,
-        "{} µs against {} µs: position RMS {between} m over a {path} m path, more than the tolerance 2%",
-        dt[1],
-        dt[0]
-    );
+    paths_agree("otter step input", dt, between, path);
 }
 
 #[test]
@@ -485,15 +474,21 @@ fn remus100_rudder_and_stern_plane_steps_follow_the_reference_path() {
         );
     }
     let between = rms_against(&ours[1], &ours[0]);
+    paths_agree("remus100 rudder/stern steps", dt, between, path);
+}
+
+/// The path at the recommended step (`dt[1]`) against the one at 1 ms (`dt[0]`): their
+/// position RMS must be within the path tests' 2 % tolerance.
+fn paths_agree(what: &str, dt: [u64; 2], between: f64, path: f64) {
     println!(
-        "remus100 rudder/stern steps: {} µs against {} µs, position RMS {between:.3e} m ({:.2e}% of the path; tolerance 2%)",
+        "{what}: {} µs against {} µs, position RMS {between:.3e} m ({:.2e}% of the path; tolerance 2%)",
         dt[1],
         dt[0],
         100.0 * between / path
     );
     assert!(
         between < 0.02 * path,
-        "{} µs against {} µs: position RMS {between} m over a {path} m path, more than the tolerance 2%",
+        "{what}: {} µs against {} µs: position RMS {between} m over a {path} m path, more than the tolerance 2%",
         dt[1],
         dt[0]
     );

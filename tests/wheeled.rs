@@ -8,6 +8,15 @@ use marine_sitl::physics::wheeled::{WheeledKind, WheeledRobot};
 use marine_sitl::vehicle::Dynamics;
 use marine_sitl::Simulation;
 
+/// Every wheeled robot of the catalogue.
+const ROVERS: [&str; 5] = [
+    "rover_skid.toml",
+    "rover_ackermann.toml",
+    "rover_omni3.toml",
+    "rover_mecanum.toml",
+    "rover_pseudo_omni.toml",
+];
+
 fn robot(sim: &Simulation) -> WheeledRobot {
     match &sim.vehicle.dynamics {
         Dynamics::Wheeled(r) => r.clone(),
@@ -322,13 +331,7 @@ fn pseudo_omni_passes_the_kinematic_singularity_with_bounded_wheel_commands() {
 #[test]
 fn every_rover_runs_in_simulate_and_has_sensors_on_land() {
     use marine_sitl::sensors::{MagneticModel, SensorSuite};
-    for file in [
-        "rover_skid.toml",
-        "rover_ackermann.toml",
-        "rover_omni3.toml",
-        "rover_mecanum.toml",
-        "rover_pseudo_omni.toml",
-    ] {
+    for file in ROVERS {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
             .args([
                 "simulate",
@@ -459,13 +462,7 @@ fn the_ackermann_curvature_gives_the_mean_wheel_angle_at_every_steering_angle() 
 
 #[test]
 fn the_twist_rate_is_the_derivative_of_the_twist_for_every_wheeled_model() {
-    for file in [
-        "rover_skid.toml",
-        "rover_ackermann.toml",
-        "rover_omni3.toml",
-        "rover_mecanum.toml",
-        "rover_pseudo_omni.toml",
-    ] {
+    for file in ROVERS {
         let sim = drive(file, &[], 0.0);
         let rb = robot(&sim);
         let mut j = [0.0; 8];

@@ -136,14 +136,6 @@ impl Actuator {
         })
     }
 
-    /// Current drawn (A) at a command, for battery sag.
-    pub fn current(&self, command: f64, voltage: f64) -> f64 {
-        match &self.kind {
-            ActuatorKind::TableThruster(t) => t.table.current(t.table_pwm.to_pwm(command), voltage),
-            _ => 0.0,
-        }
-    }
-
     /// 1/τ of its lag (1/s), 0 for an instant actuator: what [`Self::state_rate_at`] takes,
     /// found once a step rather than divided by at every stage.
     pub fn lag_rate(&self) -> f64 {

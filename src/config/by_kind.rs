@@ -11,6 +11,7 @@
 
 use serde::de::{self, DeserializeSeed, Deserializer, IntoDeserializer, MapAccess, Visitor};
 use serde::forward_to_deserialize_any;
+use serde::Deserialize as _;
 use std::fmt;
 
 /// The keys a derived struct reads, from the list serde's derive hands to `deserialize_struct`.
@@ -163,8 +164,6 @@ impl<'de, K: DeserializeSeed<'de>> DeserializeSeed<'de> for Route<'_, K> {
         )))
     }
 }
-
-use serde::Deserialize as _;
 
 /// "`hinge_axis` does not apply to a `propeller` actuator (only to a `fin` actuator); …" or
 /// serde's own "unknown field `x`, expected one of …", listing every key the kind takes.
