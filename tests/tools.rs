@@ -1,5 +1,6 @@
 //! The Python tools against the real binary: `tools/plot.py` draws a `simulate` CSV, the same
-//! overlaid on a reference trajectory, and an MCAP recording; `tools/drive.py` drives a
+//! overlaid on a reference trajectory, and an MCAP recording (one written by the JSON contract,
+//! and one `simulate --record` wrote, read back by the Python `mcap` reader); `tools/drive.py` drives a
 //! vehicle over loopback UDP and TCP from a PWM pattern and from a CSV of controls and saves
 //! what came back; both refuse bad input in one line. Each test skips, saying so, when the
 //! packages of tools/requirements.txt are missing.
@@ -228,6 +229,67 @@ fn plot_reads_an_mcap_recording() {
     assert_ran(&out, "plot.py on MCAP");
     assert!(
         stdout(&out).contains("run.mcap (400 states, 2 commands)"),
+        "{}",
+        stdout(&out)
+    );
+    assert_plot(&png);
+}
+
+/// Counts a recording's channels and messages with the Python `mcap` reader (not ours): one
+/// line `TOPIC ENCODING SCHEMA COUNT` per channel, sorted by topic.
+const COUNT_MCAP: &str = r#"
+import sys
+from collections import Counter
+from mcap.reader import make_reader
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f)
+    summary = reader.get_summary()
+    counts = Counter(channel.topic for _, channel, _ in reader.iter_messages())
+for channel in sorted(summary.channels.values(), key=lambda c: c.topic):
+    schema = summary.schemas[channel.schema_id].name if channel.schema_id else "-"
+    print(channel.topic, channel.message_encoding, schema, counts[channel.topic])
+"#;
+
+#[test]
+fn python_reads_a_simulate_recording_and_plot_draws_it() {
+    if !python_modules_available(&["matplotlib", "mcap"], "the MCAP recording test") {
+        return;
+    }
+    let dir = Scratch::new("record-mcap");
+    let (mcap, png) = (dir.file("remus.mcap"), dir.file("remus.png"));
+    marine_sitl(&[
+        "simulate",
+        "params/vehicles/remus100.toml",
+        "--duration",
+        "10",
+        "--dt",
+        "0.01",
+        "--start",
+        "0,0,20,90",
+        "--set",
+        "propeller=1",
+        "--set",
+        "rudder=0.3@5:10",
+        "--record",
+        text(&mcap),
+    ]);
+    let out = Command::new("python3")
+        .args(["-c", COUNT_MCAP, text(&mcap)])
+        .output()
+        .unwrap();
+    assert_ran(&out, "the Python mcap reader");
+    // 10 s: the poses and time series every 20 ms from t = 0 (501), the scene every 0.2 s.
+    assert_eq!(
+        stdout(&out),
+        "/actuators json marine_sitl.Actuators 501\n\
+         /scene protobuf foxglove.SceneUpdate 51\n\
+         /state json marine_sitl.State 501\n\
+         /tf protobuf foxglove.FrameTransforms 501\n"
+    );
+    let out = tool("plot.py", &[text(&mcap), "--out", text(&png)]);
+    assert_ran(&out, "plot.py on a recording of simulate");
+    assert!(
+        stdout(&out).contains("remus.mcap (501 states, 3 commands)"),
         "{}",
         stdout(&out)
     );
