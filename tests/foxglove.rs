@@ -521,17 +521,45 @@ fn run_says_where_foxglove_listens_and_serves_its_channels() {
     let udp = UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = udp.local_addr().unwrap().port();
     drop(udp);
+    let (mut child, addr) = run_until_foxglove_listens(&[
+        "run",
+        "params/vehicles/bluerov2.toml",
+        "--port",
+        &port.to_string(),
+        "--foxglove",
+        "127.0.0.1:0",
+        "--exit-after",
+        "20",
+    ]);
+    let mut c = Client::connect(addr);
+    c.wait_for(&["/tf", "/scene", "/state", "/actuators"]);
+    assert_eq!(c.server_name.as_deref(), Some("marine-sitl bluerov2"));
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+#[test]
+fn foxglove_without_an_address_takes_the_instance_port() {
+    // 8765 + 10·instance, as the autopilot ports step by instance; an instance no other test uses.
+    let (mut child, addr) = run_until_foxglove_listens(&[
+        "run",
+        "params/vehicles/bluerov2.toml",
+        "--instance",
+        "713",
+        "--foxglove",
+        "--exit-after",
+        "20",
+    ]);
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(addr, "127.0.0.1:15895".parse().unwrap());
+}
+
+/// Starts `marine-sitl ARGS` and reads its stderr up to the line that says where Foxglove
+/// listens.
+fn run_until_foxglove_listens(args: &[&str]) -> (std::process::Child, SocketAddr) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
-        .args([
-            "run",
-            "params/vehicles/bluerov2.toml",
-            "--port",
-            &port.to_string(),
-            "--foxglove",
-            "127.0.0.1:0",
-            "--exit-after",
-            "20",
-        ])
+        .args(args)
         .current_dir(repo())
         .stderr(Stdio::piped())
         .spawn()
@@ -544,7 +572,7 @@ fn run_says_where_foxglove_listens_and_serves_its_channels() {
         }
     });
     let mut said = Vec::new();
-    let addr: SocketAddr = loop {
+    let addr = loop {
         let line = rx
             .recv_timeout(Duration::from_secs(10))
             .unwrap_or_else(|_| panic!("never said where Foxglove listens: {said:?}"));
@@ -553,11 +581,7 @@ fn run_says_where_foxglove_listens_and_serves_its_channels() {
         }
         said.push(line);
     };
-    let mut c = Client::connect(addr);
-    c.wait_for(&["/tf", "/scene", "/state", "/actuators"]);
-    assert_eq!(c.server_name.as_deref(), Some("marine-sitl bluerov2"));
-    let _ = child.kill();
-    let _ = child.wait();
+    (child, addr)
 }
 
 #[test]

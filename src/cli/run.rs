@@ -103,14 +103,16 @@ pub struct RunArgs {
     #[arg(long, value_name = "TARGET:KIND[=VALUE]@FROM[:TO]")]
     pub fault: Vec<String>,
     /// Serve the run live to Foxglove (its WebSocket protocol) on HOST:PORT, by default
-    /// 127.0.0.1:8765: Foxglove → Open connection → Foxglove WebSocket.
-    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
-          default_missing_value = "127.0.0.1:8765", value_parser = super::parse_listen)]
-    pub foxglove: Option<SocketAddr>,
+    /// 127.0.0.1:8765 + 10·instance: Foxglove → Open connection → Foxglove WebSocket.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, value_parser = super::parse_listen)]
+    pub foxglove: Option<Option<SocketAddr>>,
     /// Record what Foxglove is shown to this MCAP file (created or overwritten).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
 }
+
+/// Foxglove's own default port, for instance 0 (`--foxglove` without HOST:PORT).
+const FOXGLOVE_PORT: u16 = 8765;
 
 /// What every link's loop reports to: the status line and the truth log.
 pub(super) struct RunOutputs {
@@ -158,7 +160,13 @@ impl RunOutputs {
             Some(GroundStations::open(&args.gcs, args.gcs_sysid, sim)?)
         };
         let tlog = args.tlog.as_deref().map(TlogFile::create).transpose()?;
-        let foxglove = match (args.foxglove, &args.record) {
+        // Without HOST:PORT, each instance its own port, as the autopilot links do.
+        let live = args.foxglove.map(|addr| {
+            addr.unwrap_or_else(|| {
+                SocketAddr::from(([127, 0, 0, 1], FOXGLOVE_PORT + 10 * args.instance))
+            })
+        });
+        let foxglove = match (live, &args.record) {
             (None, None) => None,
             (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
         };
