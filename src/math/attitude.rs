@@ -168,11 +168,10 @@ pub fn euler_to_quat(e: Euler) -> Quaternion<f64> {
 /// back the same matrix. Near the lock, θ is taken from `atan2(−R₃₁, √(R₁₁² + R₂₁²))`, which
 /// stays accurate where `asin(−R₃₁)` would not.
 pub fn matrix_to_euler(r: &Matrix3<f64>) -> Euler {
-    let cos_pitch = (r[(0, 0)].powi(2) + r[(1, 0)].powi(2)).sqrt();
-    let pitch = (-r[(2, 0)]).atan2(cos_pitch);
+    let (roll, pitch, cos_pitch) = roll_pitch_of(r);
     if cos_pitch > 1e-9 {
         Euler {
-            roll: r[(2, 1)].atan2(r[(2, 2)]),
+            roll,
             pitch,
             yaw: r[(1, 0)].atan2(r[(0, 0)]),
         }
@@ -186,6 +185,19 @@ pub fn matrix_to_euler(r: &Matrix3<f64>) -> Euler {
             yaw: (-r[(0, 1)]).atan2(r[(1, 1)]),
         }
     }
+}
+
+/// φ and θ of [`matrix_to_euler`] without ψ (and cos θ): what a craft's hydrostatics needs
+/// in calm water, an arctangent less at every evaluation.
+pub fn roll_pitch_of(r: &Matrix3<f64>) -> (f64, f64, f64) {
+    let cos_pitch = (r[(0, 0)].powi(2) + r[(1, 0)].powi(2)).sqrt();
+    let pitch = (-r[(2, 0)]).atan2(cos_pitch);
+    let roll = if cos_pitch > 1e-9 {
+        r[(2, 1)].atan2(r[(2, 2)])
+    } else {
+        0.0
+    };
+    (roll, pitch, cos_pitch)
 }
 
 /// ZYX Euler angles of a unit quaternion (through the rotation matrix, so the gimbal-lock

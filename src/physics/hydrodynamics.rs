@@ -102,22 +102,31 @@ impl CrossFlowDrag {
         let (v_r, r) = (nu_r[1], nu_r[5]);
         let n = self.strips.max(1);
         let dx = self.length / n as f64;
-        let k = 0.5 * rho * self.draft * self.drag_coefficient;
-        let (mut y, mut nm) = (0.0, 0.0);
-        for i in 0..=n {
-            let x = -self.length / 2.0 + i as f64 * dx;
-            let end = i == 0 || i == n;
-            let w = if end && self.rule == StripRule::Trapezoid {
-                0.5 * dx
-            } else {
-                dx
-            };
+        let x0 = -self.length / 2.0;
+        // |v_r + x·r|·(v_r + x·r) at a node; the constant ½ρT·C_d and the strip widths are
+        // taken out of the sum (this runs at every evaluation: a tight loop of the interior
+        // nodes, each a full strip wide, and the two ends with their own width).
+        let cross = |x: f64| {
             let vl = v_r + x * r;
-            let ucf = vl.abs() * vl;
-            y -= k * ucf * w;
-            nm -= k * x * ucf * w;
+            vl.abs() * vl
+        };
+        let (mut y, mut nm) = (0.0, 0.0);
+        for i in 1..n {
+            let x = x0 + i as f64 * dx;
+            let c = cross(x);
+            y += c;
+            nm += x * c;
         }
-        Vector6::new(0.0, y, 0.0, 0.0, 0.0, nm)
+        let end_width = match self.rule {
+            StripRule::Trapezoid => 0.5 * dx,
+            StripRule::NodeSum => dx,
+        };
+        let x1 = x0 + n as f64 * dx;
+        let (c0, c1) = (cross(x0), cross(x1));
+        let k = 0.5 * rho * self.draft * self.drag_coefficient;
+        y = y * dx + (c0 + c1) * end_width;
+        nm = nm * dx + (x0 * c0 + x1 * c1) * end_width;
+        Vector6::new(0.0, -k * y, 0.0, 0.0, 0.0, -k * nm)
     }
 }
 

@@ -12,7 +12,7 @@ use super::fossen::{
 use super::hydrodynamics::{CrossFlowDrag, Damping, HullLiftDrag};
 use super::wind_load::WindLoad;
 use super::{BodyDerivative, BodyState, Environment};
-use crate::math::{quat_derivative, quat_to_euler, quat_to_matrix};
+use crate::math::{matrix_to_euler, quat_derivative, quat_to_matrix, roll_pitch_of};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// How the water holds the craft up.
@@ -240,17 +240,22 @@ impl MarineBody {
                 // About the local wave surface (first order: the Froude–Krylov force of waves
                 // long against the hull): the craft's height above it, and its roll and pitch
                 // against the surface's slope across and along the hull.
-                let e = quat_to_euler(&s.attitude);
+                let (roll, pitch, _) = roll_pitch_of(r);
                 let [sn, se] = env.surface_slope_ned;
-                let (sy, cy) = e.yaw.sin_cos();
-                let along = sn * cy + se * sy;
-                let across = -sn * sy + se * cy;
+                let (roll_surface, pitch_surface) = if sn == 0.0 && se == 0.0 {
+                    (0.0, 0.0)
+                } else {
+                    let (sy, cy) = matrix_to_euler(r).yaw.sin_cos();
+                    let along = sn * cy + se * sy;
+                    let across = -sn * sy + se * cy;
+                    (-across.atan(), along.atan())
+                };
                 let eta = Vector6::new(
                     0.0,
                     0.0,
                     s.position_ned.z + env.surface_elevation,
-                    e.roll + across.atan(),
-                    e.pitch - along.atan(),
+                    roll - roll_surface,
+                    pitch - pitch_surface,
                     0.0,
                 );
                 let mut f = -(g_matrix * eta);
