@@ -11,7 +11,7 @@ use crate::math::GeoPoint;
 use crate::math::{quat_derivative, quat_to_matrix};
 use crate::physics::integrator::Integrable;
 use crate::physics::marine::Flow;
-use crate::physics::wheeled::{Joints, WheeledRobot, MAX_JOINTS};
+use crate::physics::wheeled::{Joints, SteerPlan, WheeledRobot, MAX_JOINTS};
 use crate::physics::{BodyDerivative, BodyState, Environment, MarineBody, Restoring};
 use nalgebra::{SMatrix, SVector, Vector3, Vector6};
 
@@ -74,6 +74,8 @@ pub struct Drive {
     pub lag_rates: PerActuator,
     pub voltage: f64,
     pub current: f64,
+    /// A pseudo-omni rover's steering wishes for the commands (empty otherwise).
+    pub steer: SteerPlan,
 }
 
 /// A step's table thrusters as one matrix. A table thruster's force is its state (its thrust)
@@ -275,6 +277,10 @@ impl Vehicle {
             lag_rates,
             voltage,
             current,
+            steer: match &self.dynamics {
+                Dynamics::Wheeled(robot) => robot.steer_plan(commands),
+                Dynamics::Marine(_) => SteerPlan::default(),
+            },
         }
     }
 
@@ -433,10 +439,7 @@ impl Vehicle {
                     eval.submerged_fraction,
                 )
             }
-            Dynamics::Wheeled(robot) => (
-                wheeled_derivative(robot, s, &drive.commands, actuators),
-                0.0,
-            ),
+            Dynamics::Wheeled(robot) => (wheeled_derivative(robot, s, drive, actuators), 0.0),
         }
     }
 }
@@ -446,10 +449,10 @@ impl Vehicle {
 fn wheeled_derivative(
     robot: &WheeledRobot,
     s: &SimState,
-    commands: &PerActuator,
+    drive: &Drive,
     actuators: PerActuator,
 ) -> SimDerivative {
-    let joints_dot = robot.joint_rates(commands, &s.joints);
+    let joints_dot = robot.joint_rates_planned(&drive.commands, &drive.steer, &s.joints);
     let (twist, twist_dot) = robot.twist_and_rate(&s.joints, &joints_dot);
     let r = quat_to_matrix(&s.body.attitude);
     let v_body = Vector3::new(twist.x, twist.y, 0.0);

@@ -192,3 +192,31 @@ fn quaternion_kinematics_integrates_a_constant_rate_exactly() {
     let expected = axis_angle_to_quaternion(&Unit::new_normalize(omega), omega.norm() * 2.0);
     assert!(same_rotation(&q, &expected, 1e-10));
 }
+
+#[test]
+fn unwrap_angle_takes_the_angle_nearest_the_previous_one_near_and_far() {
+    // Against the definition, previous + ((angle − previous + π) mod 2π) − π, from a small
+    // difference to hundreds of turns, with the half-turn boundaries in between.
+    let reference =
+        |previous: f64, angle: f64| previous + (angle - previous + PI).rem_euclid(2.0 * PI) - PI;
+    for &previous in &[0.0, 1.0, -2.5, 40.0, -1234.5] {
+        let mut d = -700.0;
+        while d < 700.0 {
+            let got = unwrap_angle(previous, previous + d);
+            let want = reference(previous, previous + d);
+            assert!(
+                (got - want).abs() < 1e-9,
+                "previous {previous}, d {d}: {got} vs {want}"
+            );
+            assert!(
+                (-PI..=PI).contains(&(got - previous)),
+                "previous {previous}, d {d}"
+            );
+            d += 0.0137;
+        }
+        for k in [-3.0, -1.0, 1.0, 3.0] {
+            let got = unwrap_angle(previous, previous + k * PI * (1.0 + 1e-12)) - previous;
+            assert!((got.abs() - PI).abs() < 1e-9, "just past {k}π: {got}");
+        }
+    }
+}

@@ -224,6 +224,19 @@ pub fn unit_quat_of(e: Euler) -> UnitQuaternion<f64> {
 
 /// Unwraps an angle sequence: returns the value of `angle` closest to `previous` modulo 2π.
 pub fn unwrap_angle(previous: f64, angle: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    previous + (angle - previous + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+    use std::f64::consts::{PI, TAU};
+    let d = angle - previous;
+    // Within a turn or so (a controller's wheel angle against its target, ψ from one row to
+    // the next) one add is enough; rem_euclid is a software fmod of some 200 instructions,
+    // run at every RK4 stage of a steered wheel.
+    let wrapped = if (-PI..PI).contains(&d) {
+        d
+    } else if (PI..3.0 * PI).contains(&d) {
+        d - TAU
+    } else if (-3.0 * PI..-PI).contains(&d) {
+        d + TAU
+    } else {
+        (d + PI).rem_euclid(TAU) - PI
+    };
+    previous + wrapped
 }

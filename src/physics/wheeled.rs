@@ -78,6 +78,14 @@ impl JointDynamics {
     }
 }
 
+/// A step's wishes of the pseudo-omni's controller for its four steered wheels
+/// ([`WheeledRobot::steer_plan`]): heading (rad) and speed (rad/s), `None` for a wheel the
+/// commanded twist leaves at rest.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SteerPlan {
+    wheels: [Option<(f64, f64)>; 4],
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct WheeledRobot {
     pub kind: WheeledKind,
@@ -315,6 +323,11 @@ impl WheeledRobot {
 
     /// Joint targets for the commands (−1..1 each, in [`WheeledKind::inputs`] order).
     pub fn targets(&self, commands: &[f64], j: &Joints) -> Joints {
+        self.targets_planned(commands, &self.steer_plan(commands), j)
+    }
+
+    /// [`Self::targets`] with the step's [`SteerPlan`] for these commands at hand.
+    pub fn targets_planned(&self, commands: &[f64], plan: &SteerPlan, j: &Joints) -> Joints {
         let mut t = [0.0; MAX_JOINTS];
         let wmax = self.wheel.max;
         match self.kind {
@@ -328,33 +341,50 @@ impl WheeledRobot {
                 t[1] = commands[0] * self.steering.max;
                 t[0] = commands[1] * wmax;
             }
-            WheeledKind::PseudoOmni => self.pseudo_omni_targets(commands, j, &mut t),
+            WheeledKind::PseudoOmni => self.pseudo_omni_targets(plan, j, &mut t),
         }
         t
     }
 
-    /// The MPO700-style embedded controller: each wheel's velocity for the commanded twist
-    /// (ICR at (−v/r, u/r)), steered the short way (reversing the wheel rather than turning
-    /// it past ±90°). Where the ICR sits on a steering axis that wheel's velocity is zero and
-    /// its angle undefined: it holds its angle and stops, so nothing is NaN or unbounded.
-    fn pseudo_omni_targets(&self, commands: &[f64], j: &Joints, t: &mut Joints) {
+    /// What the MPO700-style embedded controller wants of each steered wheel under the
+    /// commands: the heading and speed (rad/s) of the wheel's velocity for the commanded twist
+    /// (ICR at (−v/r, u/r)), `None` where the ICR sits on its steering axis. It depends on the
+    /// commands alone, which hold for a step: found once a step, not at each RK4 stage (its
+    /// four arctangents were half of the pseudo-omni's step). Empty for the other kinds.
+    pub fn steer_plan(&self, commands: &[f64]) -> SteerPlan {
+        let mut plan = SteerPlan::default();
+        if self.kind != WheeledKind::PseudoOmni {
+            return plan;
+        }
         let (u, v, r) = (
             commands[0] * self.max_speed,
             commands[1] * self.max_speed,
             commands[2] * self.max_yaw_rate,
         );
-        let mut speeds = [0.0; 4];
         for (i, p) in self.wheel_positions.iter().enumerate() {
             let vel = Vector2::new(u - r * p.y, v + r * p.x);
-            let current = j[4 + i];
             let speed = vel.norm();
-            if speed < 1e-6 {
+            if speed >= 1e-6 {
+                plan.wheels[i] = Some((vel.y.atan2(vel.x), speed / self.wheel_radius));
+            }
+        }
+        plan
+    }
+
+    /// The controller at the joints `j`: each wheel steered the short way to its planned
+    /// heading (reversing the wheel rather than turning it past ±90°). A wheel without a
+    /// heading (its velocity is zero and its angle undefined) holds its angle and stops, so
+    /// nothing is NaN or unbounded.
+    fn pseudo_omni_targets(&self, plan: &SteerPlan, j: &Joints, t: &mut Joints) {
+        let mut speeds = [0.0; 4];
+        for (i, wheel) in plan.wheels.iter().enumerate() {
+            let current = j[4 + i];
+            let Some((heading, speed)) = *wheel else {
                 t[4 + i] = current;
                 speeds[i] = 0.0;
                 continue;
-            }
-            let mut angle = vel.y.atan2(vel.x);
-            let mut s = speed / self.wheel_radius;
+            };
+            let (mut angle, mut s) = (heading, speed);
             let err = crate::math::unwrap_angle(current, angle) - current;
             if err.abs() > std::f64::consts::FRAC_PI_2 {
                 angle += std::f64::consts::PI;
@@ -380,7 +410,12 @@ impl WheeledRobot {
 
     /// Joint rates: first-order lag towards the targets, then the rate limits.
     pub fn joint_rates(&self, commands: &[f64], j: &Joints) -> Joints {
-        let t = self.targets(commands, j);
+        self.joint_rates_planned(commands, &self.steer_plan(commands), j)
+    }
+
+    /// [`Self::joint_rates`] with the step's [`SteerPlan`] for these commands at hand.
+    pub fn joint_rates_planned(&self, commands: &[f64], plan: &SteerPlan, j: &Joints) -> Joints {
+        let t = self.targets_planned(commands, plan, j);
         let (nw, ns) = self.kind.joint_counts();
         let mut d = [0.0; MAX_JOINTS];
         for i in 0..nw {
