@@ -173,6 +173,22 @@ fn a_ground_station_sees_the_simulator_as_a_vehicle_and_the_tlog_has_it_all() {
     };
     assert_eq!(ack(512), Some(0), "REQUEST_MESSAGE accepted");
     assert_eq!(ack(400), Some(3), "ARM unsupported");
+    // MAVProxy's FTP try at the parameters is refused at once (NAK, FileNotFound, in answer
+    // to OpenFileRO, seq + 1), so it lists them the plain way without a timeout.
+    let ftp = message(&report, "FILE_TRANSFER_PROTOCOL")["all"]
+        .as_array()
+        .unwrap();
+    assert_eq!(ftp.len(), 1, "{ftp:?}");
+    assert_eq!(ftp[0]["target_system"], 255);
+    let header: Vec<u64> = ftp[0]["payload"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_u64().unwrap())
+        .collect();
+    // seq 42, session 0, NAK (129), size 1, req_opcode OpenFileRO (4), ..., error 10.
+    assert_eq!(&header[..6], &[42, 0, 0, 129, 1, 4], "{header:?}");
+    assert_eq!(header[12], 10, "FileNotFound: {header:?}");
 
     // The telemetry log, read back with pymavlink: both directions, whole frames.
     let read = Command::new("python3")

@@ -7,7 +7,9 @@
 //! firmware plugin. On a new vehicle it asks for AUTOPILOT_VERSION and PROTOCOL_VERSION
 //! (MAV_CMD_REQUEST_MESSAGE), the parameters (PARAM_REQUEST_LIST) and the mission, fence and
 //! rally lists (MISSION_REQUEST_LIST); each gets an answer here, so it shows the vehicle
-//! without timeouts. Everything else is acknowledged as unsupported. The view is read-only:
+//! without timeouts. MAVProxy first tries the parameters over MAVLink FTP: refused at once
+//! (the view has no files), it lists them the plain way. Everything else is acknowledged as
+//! unsupported. The view is read-only:
 //! a parameter write is answered with the value unchanged, an upload with MISSION_ACK
 //! UNSUPPORTED, a command (arm, mode) with MAV_RESULT_UNSUPPORTED.
 //!
@@ -247,6 +249,10 @@ impl GcsView {
                 });
                 self.push(&m);
             }
+            MavMessage::FILE_TRANSFER_PROTOCOL(f) if ours(f.target_system) => {
+                let m = ftp_answer(header, f);
+                self.push(&m);
+            }
             MavMessage::MISSION_COUNT(c) if ours(c.target_system) => {
                 let m = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
                     target_system: header.system_id as u8,
@@ -315,6 +321,57 @@ impl GcsView {
             param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
         })
     }
+}
+
+/// MAVLink FTP opcodes and errors (the FTP microservice's header: seq u16, session, opcode,
+/// size, req_opcode, burst_complete, padding, offset u32, then the data).
+const FTP_TERMINATE_SESSION: u8 = 1;
+const FTP_RESET_SESSIONS: u8 = 2;
+const FTP_READ_FILE: u8 = 5;
+const FTP_WRITE_FILE: u8 = 7;
+const FTP_BURST_READ_FILE: u8 = 15;
+const FTP_CREATE_FILE: u8 = 6;
+const FTP_CREATE_DIRECTORY: u8 = 9;
+const FTP_OPEN_FILE_WO: u8 = 11;
+const FTP_ACK: u8 = 128;
+const FTP_NAK: u8 = 129;
+const FTP_ERR_INVALID_SESSION: u8 = 4;
+const FTP_ERR_FILE_PROTECTED: u8 = 9;
+const FTP_ERR_FILE_NOT_FOUND: u8 = 10;
+
+/// The view has no files. MAVProxy fetches parameters over FTP first (`@PARAM/param.pck`)
+/// and falls back to PARAM_REQUEST_LIST only when that fails: a NAK at once, rather than
+/// silence, spares it a timeout ("FTP: request timed out") before it lists the parameters.
+/// Sessions are "closed" with an ACK, reads and writes name no session, opens and lists find
+/// nothing, creating is refused.
+fn ftp_answer(header: &MavHeader, request: &FILE_TRANSFER_PROTOCOL_DATA) -> MavMessage {
+    let q = &request.payload;
+    let seq = u16::from_le_bytes([q[0], q[1]]).wrapping_add(1);
+    let (session, opcode) = (q[2], q[3]);
+    let mut payload = [0u8; 251];
+    payload[..2].copy_from_slice(&seq.to_le_bytes());
+    payload[2] = session;
+    payload[5] = opcode;
+    let error = match opcode {
+        FTP_TERMINATE_SESSION | FTP_RESET_SESSIONS => None,
+        FTP_READ_FILE | FTP_WRITE_FILE | FTP_BURST_READ_FILE => Some(FTP_ERR_INVALID_SESSION),
+        FTP_CREATE_FILE | FTP_CREATE_DIRECTORY | FTP_OPEN_FILE_WO => Some(FTP_ERR_FILE_PROTECTED),
+        _ => Some(FTP_ERR_FILE_NOT_FOUND),
+    };
+    match error {
+        None => payload[3] = FTP_ACK,
+        Some(e) => {
+            payload[3] = FTP_NAK;
+            payload[4] = 1;
+            payload[12] = e;
+        }
+    }
+    MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: header.system_id as u8,
+        target_component: header.component_id,
+        payload,
+    })
 }
 
 fn param_name(bytes: &[u8]) -> String {

@@ -39,6 +39,14 @@ def main() -> int:
         mav.mission_request_list_send(sysid, 1, mission_type)
     mav.command_long_send(sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
     mav.param_set_send(sysid, 1, b"MS_SYSID", 7.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    # MAVProxy's first try at the parameters: MAVLink FTP, OpenFileRO of @PARAM/param.pck
+    # (header: seq 41, session 0, opcode 4, size, req_opcode, burst, pad, offset; then the path).
+    path = b"@PARAM/param.pck"
+    ftp = bytearray(251)
+    ftp[0:2] = (41).to_bytes(2, "little")
+    ftp[3], ftp[4] = 4, len(path)
+    ftp[12:12 + len(path)] = path
+    mav.file_transfer_protocol_send(0, sysid, 1, ftp)
 
     seen = {}
     listen_from = time.monotonic()
@@ -56,6 +64,8 @@ def main() -> int:
         entry["last"] = msg.to_dict()
         if t in ("PARAM_VALUE", "MISSION_COUNT", "COMMAND_ACK"):
             entry["all"].append(msg.to_dict())
+        if t == "FILE_TRANSFER_PROTOCOL":
+            entry["all"].append({"target_system": msg.target_system, "payload": list(msg.payload[:13])})
     elapsed = time.monotonic() - listen_from
     out = {"sysid": sysid, "component": vehicle.get_srcComponent(), "type": vehicle.type,
            "autopilot": vehicle.autopilot, "seconds": elapsed, "messages": {}}
