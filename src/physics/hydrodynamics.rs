@@ -165,3 +165,62 @@ impl HullLiftDrag {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The strip sum as written in Fossen's `crossFlowDrag`: node by node, in order.
+    fn node_by_node(cf: &CrossFlowDrag, v_r: f64, r: f64, rho: f64) -> (f64, f64) {
+        let n = cf.strips.max(1);
+        let dx = cf.length / n as f64;
+        let k = 0.5 * rho * cf.draft * cf.drag_coefficient;
+        let (mut y, mut nm) = (0.0, 0.0);
+        for i in 0..=n {
+            let x = -cf.length / 2.0 + i as f64 * dx;
+            let end = i == 0 || i == n;
+            let w = if end && cf.rule == StripRule::Trapezoid {
+                0.5 * dx
+            } else {
+                dx
+            };
+            let vl = v_r + x * r;
+            y -= k * vl.abs() * vl * w;
+            nm -= k * x * vl.abs() * vl * w;
+        }
+        (y, nm)
+    }
+
+    #[test]
+    fn the_cross_flow_sum_is_the_strip_sum_node_by_node() {
+        for rule in [StripRule::Trapezoid, StripRule::NodeSum] {
+            for strips in [1, 2, 3, 4, 5, 7, 8, 20, 21] {
+                let cf = CrossFlowDrag {
+                    length: 2.0,
+                    draft: 0.13,
+                    drag_coefficient: 0.9,
+                    strips,
+                    rule,
+                };
+                // Sway alone, yaw alone, and both with the sign change inside the hull.
+                for (v_r, r) in [
+                    (0.3, 0.0),
+                    (0.0, -0.4),
+                    (0.2, 0.5),
+                    (-0.7, 0.9),
+                    (1e-3, -2.0),
+                ] {
+                    let nu = Vector6::new(1.0, v_r, 0.0, 0.0, 0.0, r);
+                    let f = cf.force(&nu, 1025.0);
+                    let (y, nm) = node_by_node(&cf, v_r, r, 1025.0);
+                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+                    assert!(
+                        close(f[1], y) && close(f[5], nm),
+                        "{rule:?} {strips}: {f} vs {y} {nm}"
+                    );
+                    assert_eq!([f[0], f[2], f[3], f[4]], [0.0; 4]);
+                }
+            }
+        }
+    }
+}
