@@ -240,12 +240,18 @@ impl MarineBody {
                 // About the local wave surface (first order: the Froude–Krylov force of waves
                 // long against the hull): the craft's height above it, and its roll and pitch
                 // against the surface's slope across and along the hull.
-                let (roll, pitch, _) = roll_pitch_of(r);
+                let (roll, pitch, cos_pitch) = roll_pitch_of(r);
                 let [sn, se] = env.surface_slope_ned;
                 let (roll_surface, pitch_surface) = if sn == 0.0 && se == 0.0 {
                     (0.0, 0.0)
                 } else {
-                    let (sy, cy) = matrix_to_euler(r).yaw.sin_cos();
+                    // The heading's cosine and sine are the body x axis's horizontal
+                    // direction (ψ = atan2(R₂₁, R₁₁)); at the lock, from matrix_to_euler.
+                    let (sy, cy) = if cos_pitch > 1e-9 {
+                        (r[(1, 0)] / cos_pitch, r[(0, 0)] / cos_pitch)
+                    } else {
+                        matrix_to_euler(r).yaw.sin_cos()
+                    };
                     let along = sn * cy + se * sy;
                     let across = -sn * sy + se * cy;
                     (-across.atan(), along.atan())

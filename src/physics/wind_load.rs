@@ -29,10 +29,14 @@ pub struct WindLoad {
 
 /// The relative wind in body axes: speed V_rw (m/s) and angle γ (rad), Fossen's convention.
 pub fn relative_wind(s: &BodyState, r: &Matrix3<f64>, env: &Environment) -> (f64, f64) {
-    let w = r.transpose() * env.wind_ned;
-    let u_rw = s.velocity_body.x - w.x;
-    let v_rw = s.velocity_body.y - w.y;
+    let (u_rw, v_rw) = relative_wind_body(s, r, env);
     ((u_rw * u_rw + v_rw * v_rw).sqrt(), -v_rw.atan2(u_rw))
+}
+
+/// The relative wind's body components (u_rw, v_rw) (m/s).
+fn relative_wind_body(s: &BodyState, r: &Matrix3<f64>, env: &Environment) -> (f64, f64) {
+    let w = r.transpose() * env.wind_ned;
+    (s.velocity_body.x - w.x, s.velocity_body.y - w.y)
 }
 
 impl WindLoad {
@@ -43,11 +47,20 @@ impl WindLoad {
             // damping already, as the vehicle files are identified.
             return Vector6::zeros();
         }
-        let (speed, gamma) = relative_wind(s, r, env);
-        let q = 0.5 * env.air_density * speed * speed;
-        let x = q * self.frontal_area * (-self.c_x * gamma.cos());
-        let y = q * self.lateral_area * (self.c_y * gamma.sin());
-        let n = q * self.lateral_area * self.length * (self.c_n * (2.0 * gamma).sin());
+        // cos γ and sin γ straight from the components (γ = −atan2(v_rw, u_rw)): at every
+        // evaluation in a wind, an arctangent and three sines fewer.
+        let (u_rw, v_rw) = relative_wind_body(s, r, env);
+        let speed_sq = u_rw * u_rw + v_rw * v_rw;
+        let speed = speed_sq.sqrt();
+        let (cos_g, sin_g) = if speed > 0.0 {
+            (u_rw / speed, -v_rw / speed)
+        } else {
+            (1.0, 0.0)
+        };
+        let q = 0.5 * env.air_density * speed_sq;
+        let x = q * self.frontal_area * (-self.c_x * cos_g);
+        let y = q * self.lateral_area * (self.c_y * sin_g);
+        let n = q * self.lateral_area * self.length * (self.c_n * 2.0 * sin_g * cos_g);
         let mut tau = wrench_at(&Vector3::new(x, y, 0.0), &self.center);
         // The yaw moment is the coefficient's (it already holds where the force acts along
         // the hull), not the lever of `center`.
