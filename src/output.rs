@@ -46,31 +46,77 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
         let _ = write!(out, "{x:.decimals$}");
         return;
     }
-    let mut n = if frac > 0.5 { whole + 1 } else { whole };
-    // Digits from the right: the decimals, the point, the integer part, the sign.
+    let n = if frac > 0.5 { whole + 1 } else { whole };
+    // Digits from the right, two at a time: the decimals, the point, the integer part, the
+    // sign (a row has twenty numbers; one digit per division was a fifth of a run).
     let mut buf = [0u8; 32];
     let mut i = buf.len();
-    for _ in 0..decimals {
-        i -= 1;
-        buf[i] = b'0' + (n % 10) as u8;
-        n /= 10;
-    }
+    let scale = POW10_U64[decimals];
     if decimals > 0 {
+        i = digits_into(&mut buf, i, n % scale, decimals);
         i -= 1;
         buf[i] = b'.';
     }
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (n % 10) as u8;
-        n /= 10;
-        if n == 0 {
-            break;
-        }
-    }
+    i = digits_into(&mut buf, i, n / scale, 1);
     if x.is_sign_negative() {
         i -= 1;
         buf[i] = b'-';
     }
+    out.extend_from_slice(&buf[i..]);
+}
+
+const POW10_U64: [u64; 10] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+    1_000_000_000,
+];
+
+/// "00" to "99".
+const DIGIT_PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
+/// Writes `n` in decimal so that it ends just before `end`, zero-padded to at least
+/// `min_digits`; returns where it starts.
+fn digits_into(buf: &mut [u8; 32], mut end: usize, mut n: u64, min_digits: usize) -> usize {
+    let start = end - min_digits;
+    while n >= 100 {
+        let pair = (n % 100) as usize * 2;
+        n /= 100;
+        end -= 2;
+        buf[end..end + 2].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
+    }
+    if n >= 10 {
+        let pair = n as usize * 2;
+        end -= 2;
+        buf[end..end + 2].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
+    } else {
+        end -= 1;
+        buf[end] = b'0' + n as u8;
+    }
+    while end > start {
+        end -= 1;
+        buf[end] = b'0';
+    }
+    end
+}
+
+/// `t_us` as seconds with six decimals, exactly (t = 12.345678 s).
+fn push_micros(out: &mut Vec<u8>, t_us: u64) {
+    let mut buf = [0u8; 32];
+    let mut i = digits_into(&mut buf, 32, t_us % 1_000_000, 6);
+    i -= 1;
+    buf[i] = b'.';
+    i = digits_into(&mut buf, i, t_us / 1_000_000, 1);
     out.extend_from_slice(&buf[i..]);
 }
 
@@ -109,8 +155,7 @@ impl<W: Write> TrajectoryWriter<W> {
         let line = &mut self.line;
         line.clear();
         // The time from the integer µs clock, exactly: t = 12.345678 s has six decimals.
-        let t = sim.time_us;
-        let _ = write!(line, "{}.{:06}", t / 1_000_000, t % 1_000_000);
+        push_micros(line, sim.time_us);
         for x in [
             p.x, p.y, p.z, e.roll, e.pitch, psi, v.x, v.y, v.z, w.x, w.y, w.z,
         ] {
@@ -150,7 +195,25 @@ impl<W: Write> TrajectoryWriter<W> {
 
 #[cfg(test)]
 mod tests {
-    use super::push_fixed;
+    use super::{push_fixed, push_micros};
+
+    #[test]
+    fn microseconds_print_as_seconds_with_six_decimals() {
+        for t in [
+            0,
+            1,
+            999_999,
+            1_000_000,
+            12_345_678,
+            3_600_000_001,
+            u64::MAX / 3,
+        ] {
+            let mut out = Vec::new();
+            push_micros(&mut out, t);
+            let want = format!("{}.{:06}", t / 1_000_000, t % 1_000_000);
+            assert_eq!(String::from_utf8(out).unwrap(), want);
+        }
+    }
 
     #[test]
     fn fixed_decimals_are_what_the_formatter_writes() {
