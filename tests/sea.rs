@@ -357,3 +357,42 @@ fn a_current_profile_gives_each_depth_its_own_current() {
     let expected = ((h - 5.0) / h).powf(1.0 / 7.0);
     assert!((sim.local_sea.current.x - expected).abs() < 1e-9);
 }
+
+#[test]
+fn the_waterplane_in_one_pass_is_the_five_points_and_the_water_at_its_centre() {
+    // A short-crested sea in deep and in finite water, a hull heading 30°, at two times.
+    for depth in [1000.0, 6.0] {
+        let sea = Seaway::new(
+            SeawaySpec {
+                spectrum: Spectrum::Jonswap {
+                    hs: 1.2,
+                    tp: 5.0,
+                    gamma: 3.3,
+                },
+                from_deg: 45.0,
+                spreading: 8.0,
+                components: 100,
+                seed: 11,
+            },
+            depth,
+            G,
+        );
+        let (n, e, psi, half_l, half_b) = (12.0, -7.0, 30f64.to_radians(), 1.0, 0.54);
+        let (s, c) = psi.sin_cos();
+        for t in [3.1, 47.25] {
+            let (z, water) = sea.waterplane(n, e, (c, s), half_l, half_b, t);
+            let at = |fwd: f64, stbd: f64| {
+                sea.surface(n + fwd * c - stbd * s, e + fwd * s + stbd * c, t).elevation
+            };
+            let close = |a: f64, b: f64| (a - b).abs() < 1e-12 * (1.0 + b.abs());
+            assert!(close(z.centre, at(0.0, 0.0)), "{depth} m, {t} s");
+            assert!(close(z.bow, at(half_l, 0.0)) && close(z.stern, at(-half_l, 0.0)));
+            assert!(close(z.starboard, at(0.0, half_b)) && close(z.port, at(0.0, -half_b)));
+            let centre = sea.water(&Vector3::new(n, e, 0.0), t);
+            for k in 0..3 {
+                assert!(close(water.velocity[k], centre.velocity[k]), "{water:?} {centre:?}");
+                assert!(close(water.acceleration[k], centre.acceleration[k]));
+            }
+        }
+    }
+}

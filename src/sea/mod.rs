@@ -22,7 +22,7 @@ fn toward(speed: f64, deg: f64) -> Vector3<f64> {
 }
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
-use waves::{Seaway, SeawaySpec, Surface};
+use waves::{Seaway, SeawaySpec, Surface, WaterMotion};
 
 /// How often the wave kinematics at the vehicle are evaluated (µs).
 const WAVE_SAMPLE_US: u64 = 20_000;
@@ -359,20 +359,21 @@ impl Sea {
     fn sample(&self, position: &Vector3<f64>, yaw: f64, t_us: u64) -> WaveSample {
         let seaway = self.seaway.as_ref().expect("waves");
         let t = t_us as f64 * 1e-6;
-        let surface = match (self.surface_craft, self.waterplane) {
+        let (surface, water) = match (self.surface_craft, self.waterplane) {
             (true, Some([length, beam])) => {
                 waterplane_surface(seaway, position, yaw, length, beam, t)
             }
-            _ => seaway.surface(position.x, position.y, t),
+            // A surface craft's hull meets the water near the surface: its orbital motion at
+            // the mean surface. A submerged body's, at its depth.
+            (true, None) => (
+                seaway.surface(position.x, position.y, t),
+                seaway.water(&Vector3::new(position.x, position.y, 0.0), t),
+            ),
+            (false, _) => (
+                seaway.surface(position.x, position.y, t),
+                seaway.water(position, t),
+            ),
         };
-        // A surface craft's hull meets the water near the surface: its orbital motion at the
-        // mean surface. A submerged body's, at its depth.
-        let at = if self.surface_craft {
-            Vector3::new(position.x, position.y, 0.0)
-        } else {
-            *position
-        };
-        let water = seaway.water(&at, t);
         WaveSample {
             t_us,
             surface,
@@ -384,8 +385,9 @@ impl Sea {
 
 /// The surface a waterplane of this length and beam feels: the mean elevation of its centre,
 /// bow, stern and sides, and the slopes from bow to stern and side to side (turned back into
-/// north and east). Waves much longer than the craft give the point values; waves as short as
-/// it average out, as they do on a real hull.
+/// north and east), and the water's motion at the centre on the mean surface (where its hull
+/// meets the water). Waves much longer than the craft give the point values; waves as short
+/// as it average out, as they do on a real hull.
 fn waterplane_surface(
     seaway: &Seaway,
     p: &Vector3<f64>,
@@ -393,23 +395,17 @@ fn waterplane_surface(
     length: f64,
     beam: f64,
     t: f64,
-) -> Surface {
+) -> (Surface, WaterMotion) {
     let (s, c) = yaw.sin_cos();
-    let at = |fwd: f64, stbd: f64| {
-        seaway
-            .surface(p.x + fwd * c - stbd * s, p.y + fwd * s + stbd * c, t)
-            .elevation
-    };
-    let (bow, stern) = (at(length / 2.0, 0.0), at(-length / 2.0, 0.0));
-    let (stbd, port) = (at(0.0, beam / 2.0), at(0.0, -beam / 2.0));
-    let centre = at(0.0, 0.0);
-    let along = (bow - stern) / length;
-    let across = (stbd - port) / beam;
-    Surface {
-        elevation: (centre + bow + stern + stbd + port) / 5.0,
+    let (z, water) = seaway.waterplane(p.x, p.y, (c, s), length / 2.0, beam / 2.0, t);
+    let along = (z.bow - z.stern) / length;
+    let across = (z.starboard - z.port) / beam;
+    let surface = Surface {
+        elevation: (z.centre + z.bow + z.stern + z.starboard + z.port) / 5.0,
         slope_north: along * c - across * s,
         slope_east: along * s + across * c,
-    }
+    };
+    (surface, water)
 }
 
 fn layer_velocity(layers: &[CurrentLayer], d: f64) -> Vector3<f64> {

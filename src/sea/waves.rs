@@ -208,6 +208,41 @@ impl Seaway {
         s
     }
 
+    /// What a surface craft's waterplane meets, in one pass over the components: the
+    /// elevation at its centre, bow, stern and sides (`half_length`, `half_beam` from the
+    /// centre along and across `heading` = (cos ψ, sin ψ)) and the water's motion at the
+    /// centre on the mean surface. The same as [`Self::surface`] at the five points and
+    /// [`Self::water`] at the centre, with three sine-cosines a component instead of six:
+    /// a point ±δ along the hull has the phase θ ∓ k·δ, and cos(θ ∓ φ) = cos θ cos φ ± sin θ sin φ.
+    pub fn waterplane(
+        &self,
+        north: f64,
+        east: f64,
+        heading: (f64, f64),
+        half_length: f64,
+        half_beam: f64,
+        t: f64,
+    ) -> (WaterplaneElevations, WaterMotion) {
+        let (c, s) = heading;
+        let mut z = WaterplaneElevations::default();
+        let mut m = WaterMotion::default();
+        for w in &self.components {
+            let theta = w.omega * t - w.kx * north - w.ky * east + w.phase;
+            let (sin, cos) = theta.sin_cos();
+            let (sin_a, cos_a) = ((w.kx * c + w.ky * s) * half_length).sin_cos();
+            let (sin_b, cos_b) = ((-w.kx * s + w.ky * c) * half_beam).sin_cos();
+            let a = w.amplitude;
+            z.centre += a * cos;
+            // Bow θ − δ_a, stern θ + δ_a; starboard θ − δ_b, port θ + δ_b.
+            z.bow += a * (cos * cos_a + sin * sin_a);
+            z.stern += a * (cos * cos_a - sin * sin_a);
+            z.starboard += a * (cos * cos_b + sin * sin_b);
+            z.port += a * (cos * cos_b - sin * sin_b);
+            m = m + w.motion_at(0.0, sin, cos);
+        }
+        (z, m)
+    }
+
     /// Particle velocity and acceleration at NED (north, east, down) and time t. Above the
     /// mean surface (down < 0) the kinematics are those at the mean surface (the simplest
     /// of the stretching rules: no growth above z = 0).
@@ -217,25 +252,56 @@ impl Seaway {
         for c in &self.components {
             let theta = c.omega * t - c.kx * p.x - c.ky * p.y + c.phase;
             let (sin, cos) = theta.sin_cos();
-            let (horizontal, vertical) = if c.deep {
-                // At the surface (where a boat's hull meets the water) e^0: skip the exp.
-                let e = if d == 0.0 { 1.0 } else { (-c.k * d).exp() };
-                (e, e)
-            } else {
-                let arg = (c.kh - c.k * d).max(0.0);
-                (arg.cosh() * c.inv_sinh_kh, arg.sinh() * c.inv_sinh_kh)
-            };
-            let aw = c.amplitude * c.omega;
-            let u = aw * horizontal * cos;
-            // Up positive (∂ζ/∂t at the surface); NED's z is down.
-            let w_up = -aw * vertical * sin;
-            let du = -aw * c.omega * horizontal * sin;
-            let dw_up = -aw * c.omega * vertical * cos;
-            let (ux, uy) = (c.kx / c.k, c.ky / c.k);
-            m.velocity += Vector3::new(u * ux, u * uy, -w_up);
-            m.acceleration += Vector3::new(du * ux, du * uy, -dw_up);
+            m = m + c.motion_at(d, sin, cos);
         }
         m
+    }
+}
+
+/// The five elevations of [`Seaway::waterplane`] (m, up).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WaterplaneElevations {
+    pub centre: f64,
+    pub bow: f64,
+    pub stern: f64,
+    pub starboard: f64,
+    pub port: f64,
+}
+
+impl Component {
+    /// This component's particle velocity and acceleration at depth `d` (≥ 0) where its
+    /// phase has the sine and cosine given.
+    fn motion_at(&self, d: f64, sin: f64, cos: f64) -> WaterMotion {
+        let c = self;
+        let (horizontal, vertical) = if c.deep {
+            // At the surface (where a boat's hull meets the water) e^0: skip the exp.
+            let e = if d == 0.0 { 1.0 } else { (-c.k * d).exp() };
+            (e, e)
+        } else {
+            let arg = (c.kh - c.k * d).max(0.0);
+            (arg.cosh() * c.inv_sinh_kh, arg.sinh() * c.inv_sinh_kh)
+        };
+        let aw = c.amplitude * c.omega;
+        let u = aw * horizontal * cos;
+        // Up positive (∂ζ/∂t at the surface); NED's z is down.
+        let w_up = -aw * vertical * sin;
+        let du = -aw * c.omega * horizontal * sin;
+        let dw_up = -aw * c.omega * vertical * cos;
+        let (ux, uy) = (c.kx / c.k, c.ky / c.k);
+        WaterMotion {
+            velocity: Vector3::new(u * ux, u * uy, -w_up),
+            acceleration: Vector3::new(du * ux, du * uy, -dw_up),
+        }
+    }
+}
+
+impl std::ops::Add for WaterMotion {
+    type Output = WaterMotion;
+    fn add(self, o: WaterMotion) -> WaterMotion {
+        WaterMotion {
+            velocity: self.velocity + o.velocity,
+            acceleration: self.acceleration + o.acceleration,
+        }
     }
 }
 
