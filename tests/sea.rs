@@ -382,7 +382,8 @@ fn the_waterplane_in_one_pass_is_the_five_points_and_the_water_at_its_centre() {
         for t in [3.1, 47.25] {
             let (z, water) = sea.waterplane(n, e, (c, s), half_l, half_b, t);
             let at = |fwd: f64, stbd: f64| {
-                sea.surface(n + fwd * c - stbd * s, e + fwd * s + stbd * c, t).elevation
+                sea.surface(n + fwd * c - stbd * s, e + fwd * s + stbd * c, t)
+                    .elevation
             };
             let close = |a: f64, b: f64| (a - b).abs() < 1e-12 * (1.0 + b.abs());
             assert!(close(z.centre, at(0.0, 0.0)), "{depth} m, {t} s");
@@ -390,7 +391,10 @@ fn the_waterplane_in_one_pass_is_the_five_points_and_the_water_at_its_centre() {
             assert!(close(z.starboard, at(0.0, half_b)) && close(z.port, at(0.0, -half_b)));
             let centre = sea.water(&Vector3::new(n, e, 0.0), t);
             for k in 0..3 {
-                assert!(close(water.velocity[k], centre.velocity[k]), "{water:?} {centre:?}");
+                assert!(
+                    close(water.velocity[k], centre.velocity[k]),
+                    "{water:?} {centre:?}"
+                );
                 assert!(close(water.acceleration[k], centre.acceleration[k]));
             }
         }
