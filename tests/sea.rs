@@ -359,7 +359,7 @@ fn a_current_profile_gives_each_depth_its_own_current() {
 }
 
 #[test]
-fn the_waterplane_in_one_pass_is_the_five_points_and_the_water_at_its_centre() {
+fn one_pass_sea_samples_are_the_point_by_point_surface_and_water() {
     // A short-crested sea in deep and in finite water, a hull heading 30°, at two times.
     for depth in [1000.0, 6.0] {
         let sea = Seaway::new(
@@ -390,6 +390,18 @@ fn the_waterplane_in_one_pass_is_the_five_points_and_the_water_at_its_centre() {
             assert!(close(z.bow, at(half_l, 0.0)) && close(z.stern, at(-half_l, 0.0)));
             assert!(close(z.starboard, at(0.0, half_b)) && close(z.port, at(0.0, -half_b)));
             let centre = sea.water(&Vector3::new(n, e, 0.0), t);
+            // And a submerged body's one pass: the surface above it, the water at its depth.
+            let deep = Vector3::new(n, e, 3.5);
+            let (above, at_depth) = sea.surface_and_water(&deep, t);
+            let (s0, w0) = (sea.surface(n, e, t), sea.water(&deep, t));
+            assert!(
+                close(above.elevation, s0.elevation) && close(above.slope_north, s0.slope_north)
+            );
+            assert!(close(above.slope_east, s0.slope_east));
+            for k in 0..3 {
+                assert!(close(at_depth.velocity[k], w0.velocity[k]));
+                assert!(close(at_depth.acceleration[k], w0.acceleration[k]));
+            }
             for k in 0..3 {
                 assert!(
                     close(water.velocity[k], centre.velocity[k]),

@@ -365,14 +365,8 @@ impl Sea {
             }
             // A surface craft's hull meets the water near the surface: its orbital motion at
             // the mean surface. A submerged body's, at its depth.
-            (true, None) => (
-                seaway.surface(position.x, position.y, t),
-                seaway.water(&Vector3::new(position.x, position.y, 0.0), t),
-            ),
-            (false, _) => (
-                seaway.surface(position.x, position.y, t),
-                seaway.water(position, t),
-            ),
+            (true, None) => seaway.surface_and_water(&Vector3::new(position.x, position.y, 0.0), t),
+            (false, _) => seaway.surface_and_water(position, t),
         };
         WaveSample {
             t_us,

@@ -208,6 +208,23 @@ impl Seaway {
         s
     }
 
+    /// [`Self::surface`] above a point and [`Self::water`] at it, in one pass: both have the
+    /// same phase there, so one sine-cosine a component serves both.
+    pub fn surface_and_water(&self, p: &Vector3<f64>, t: f64) -> (Surface, WaterMotion) {
+        let d = p.z.max(0.0);
+        let mut s = Surface::default();
+        let mut m = WaterMotion::default();
+        for c in &self.components {
+            let theta = c.omega * t - c.kx * p.x - c.ky * p.y + c.phase;
+            let (sin, cos) = theta.sin_cos();
+            s.elevation += c.amplitude * cos;
+            s.slope_north += c.amplitude * c.kx * sin;
+            s.slope_east += c.amplitude * c.ky * sin;
+            m = m + c.motion_at(d, sin, cos);
+        }
+        (s, m)
+    }
+
     /// What a surface craft's waterplane meets, in one pass over the components: the
     /// elevation at its centre, bow, stern and sides (`half_length`, `half_beam` from the
     /// centre along and across `heading` = (cos ψ, sin ψ)) and the water's motion at the
