@@ -47,8 +47,13 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
         return;
     }
     let n = if frac > 0.5 { whole + 1 } else { whole };
-    // Digits from the right, two at a time: the decimals, the point, the integer part, the
-    // sign (a row has twenty numbers; one digit per division was a fifth of a run).
+    push_scaled(out, n, decimals, x.is_sign_negative());
+}
+
+/// `n`·10^−decimals with exactly that many decimals (and a minus sign if asked): digits
+/// from the right, two at a time — the decimals, the point, the integer part, the sign (a
+/// row has twenty numbers; one digit per division was a fifth of a run).
+fn push_scaled(out: &mut Vec<u8>, n: u64, decimals: usize, negative: bool) {
     let mut buf = [0u8; 32];
     let mut i = buf.len();
     let scale = POW10_U64[decimals];
@@ -58,7 +63,7 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
         buf[i] = b'.';
     }
     i = digits_into(&mut buf, i, n / scale, 1);
-    if x.is_sign_negative() {
+    if negative {
         i -= 1;
         buf[i] = b'-';
     }
@@ -112,12 +117,7 @@ fn digits_into(buf: &mut [u8; 32], mut end: usize, mut n: u64, min_digits: usize
 
 /// `t_us` as seconds with six decimals, exactly (t = 12.345678 s).
 fn push_micros(out: &mut Vec<u8>, t_us: u64) {
-    let mut buf = [0u8; 32];
-    let mut i = digits_into(&mut buf, 32, t_us % 1_000_000, 6);
-    i -= 1;
-    buf[i] = b'.';
-    i = digits_into(&mut buf, i, t_us / 1_000_000, 1);
-    out.extend_from_slice(&buf[i..]);
+    push_scaled(out, t_us, 6, false);
 }
 
 impl<W: Write> TrajectoryWriter<W> {

@@ -187,8 +187,9 @@ pub fn matrix_to_euler(r: &Matrix3<f64>) -> Euler {
     }
 }
 
-/// φ and θ of [`matrix_to_euler`] without ψ (and cos θ): what a craft's hydrostatics needs
-/// in calm water, an arctangent less at every evaluation.
+/// φ, θ and cos θ of [`matrix_to_euler`], without ψ's arctangent: what a surface craft's
+/// hydrostatics needs at every evaluation (cos θ gives ψ's sine and cosine where a sloping
+/// sea needs them).
 pub fn roll_pitch_of(r: &Matrix3<f64>) -> (f64, f64, f64) {
     let cos_pitch = (r[(0, 0)].powi(2) + r[(1, 0)].powi(2)).sqrt();
     let pitch = (-r[(2, 0)]).atan2(cos_pitch);

@@ -349,8 +349,8 @@ impl WheeledRobot {
     /// What the MPO700-style embedded controller wants of each steered wheel under the
     /// commands: the heading and speed (rad/s) of the wheel's velocity for the commanded twist
     /// (ICR at (−v/r, u/r)), `None` where the ICR sits on its steering axis. It depends on the
-    /// commands alone, which hold for a step: found once a step, not at each RK4 stage (its
-    /// four arctangents were half of the pseudo-omni's step). Empty for the other kinds.
+    /// commands alone, which hold for a step: found once a step, not at each of the four RK4
+    /// stages (sixteen arctangents a step before). Empty for the other kinds.
     pub fn steer_plan(&self, commands: &[f64]) -> SteerPlan {
         let mut plan = SteerPlan::default();
         if self.kind != WheeledKind::PseudoOmni {

@@ -198,12 +198,8 @@ impl Seaway {
     pub fn surface(&self, north: f64, east: f64, t: f64) -> Surface {
         let mut s = Surface::default();
         for c in &self.components {
-            let theta = c.omega * t - c.kx * north - c.ky * east + c.phase;
-            let (sin, cos) = theta.sin_cos();
-            s.elevation += c.amplitude * cos;
-            // ∂ζ/∂x = a·kx·sin θ.
-            s.slope_north += c.amplitude * c.kx * sin;
-            s.slope_east += c.amplitude * c.ky * sin;
+            let (sin, cos) = c.phase_at(north, east, t).sin_cos();
+            s += c.surface_at(sin, cos);
         }
         s
     }
@@ -215,12 +211,9 @@ impl Seaway {
         let mut s = Surface::default();
         let mut m = WaterMotion::default();
         for c in &self.components {
-            let theta = c.omega * t - c.kx * p.x - c.ky * p.y + c.phase;
-            let (sin, cos) = theta.sin_cos();
-            s.elevation += c.amplitude * cos;
-            s.slope_north += c.amplitude * c.kx * sin;
-            s.slope_east += c.amplitude * c.ky * sin;
-            m = m + c.motion_at(d, sin, cos);
+            let (sin, cos) = c.phase_at(p.x, p.y, t).sin_cos();
+            s += c.surface_at(sin, cos);
+            m += c.motion_at(d, sin, cos);
         }
         (s, m)
     }
@@ -244,8 +237,7 @@ impl Seaway {
         let mut z = WaterplaneElevations::default();
         let mut m = WaterMotion::default();
         for w in &self.components {
-            let theta = w.omega * t - w.kx * north - w.ky * east + w.phase;
-            let (sin, cos) = theta.sin_cos();
+            let (sin, cos) = w.phase_at(north, east, t).sin_cos();
             let (sin_a, cos_a) = ((w.kx * c + w.ky * s) * half_length).sin_cos();
             let (sin_b, cos_b) = ((-w.kx * s + w.ky * c) * half_beam).sin_cos();
             let a = w.amplitude;
@@ -255,7 +247,7 @@ impl Seaway {
             z.stern += a * (cos * cos_a - sin * sin_a);
             z.starboard += a * (cos * cos_b + sin * sin_b);
             z.port += a * (cos * cos_b - sin * sin_b);
-            m = m + w.motion_at(0.0, sin, cos);
+            m += w.motion_at(0.0, sin, cos);
         }
         (z, m)
     }
@@ -267,9 +259,8 @@ impl Seaway {
         let d = p.z.max(0.0);
         let mut m = WaterMotion::default();
         for c in &self.components {
-            let theta = c.omega * t - c.kx * p.x - c.ky * p.y + c.phase;
-            let (sin, cos) = theta.sin_cos();
-            m = m + c.motion_at(d, sin, cos);
+            let (sin, cos) = c.phase_at(p.x, p.y, t).sin_cos();
+            m += c.motion_at(d, sin, cos);
         }
         m
     }
@@ -286,6 +277,21 @@ pub struct WaterplaneElevations {
 }
 
 impl Component {
+    /// Its phase θ = ωt − k·x + φ at (north, east) and time t.
+    fn phase_at(&self, north: f64, east: f64, t: f64) -> f64 {
+        self.omega * t - self.kx * north - self.ky * east + self.phase
+    }
+
+    /// Its elevation and slope where its phase has the sine and cosine given (∂ζ/∂x =
+    /// a·kx·sin θ).
+    fn surface_at(&self, sin: f64, cos: f64) -> Surface {
+        Surface {
+            elevation: self.amplitude * cos,
+            slope_north: self.amplitude * self.kx * sin,
+            slope_east: self.amplitude * self.ky * sin,
+        }
+    }
+
     /// This component's particle velocity and acceleration at depth `d` (≥ 0) where its
     /// phase has the sine and cosine given.
     fn motion_at(&self, d: f64, sin: f64, cos: f64) -> WaterMotion {
@@ -312,13 +318,18 @@ impl Component {
     }
 }
 
-impl std::ops::Add for WaterMotion {
-    type Output = WaterMotion;
-    fn add(self, o: WaterMotion) -> WaterMotion {
-        WaterMotion {
-            velocity: self.velocity + o.velocity,
-            acceleration: self.acceleration + o.acceleration,
-        }
+impl std::ops::AddAssign for WaterMotion {
+    fn add_assign(&mut self, o: WaterMotion) {
+        self.velocity += o.velocity;
+        self.acceleration += o.acceleration;
+    }
+}
+
+impl std::ops::AddAssign for Surface {
+    fn add_assign(&mut self, o: Surface) {
+        self.elevation += o.elevation;
+        self.slope_north += o.slope_north;
+        self.slope_east += o.slope_east;
     }
 }
 
