@@ -13,6 +13,7 @@
 //!    them, `;`-separated, empty when none.
 
 use crate::math::unwrap_angle;
+use crate::physics::BodyState;
 use crate::sim::Simulation;
 use std::io::{self, Write};
 
@@ -50,24 +51,32 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
     push_scaled(out, n, decimals, x.is_sign_negative());
 }
 
-/// `n`·10^−decimals with exactly that many decimals (and a minus sign if asked): digits
-/// from the right, two at a time — the decimals, the point, the integer part, the sign (a
-/// row has twenty numbers; one digit per division was a fifth of a run).
+/// `n`·10^−decimals with exactly that many decimals (and a minus sign if asked). The
+/// length is known before a digit is written (the integer part's digit count from its
+/// logarithm), so the digits go left-aligned into a buffer of zeros, two at a time from the
+/// right, and the buffer is appended whole and cut to length: no copy of a variable length
+/// (a library call a number) and no padding loop (a row has twenty numbers; these were a
+/// third of `simulate`'s run).
 fn push_scaled(out: &mut Vec<u8>, n: u64, decimals: usize, negative: bool) {
-    let mut buf = [0u8; 32];
-    let mut i = buf.len();
     let scale = POW10_U64[decimals];
+    let (whole, fraction) = (n / scale, n % scale);
+    let whole_digits = whole.checked_ilog10().map_or(1, |l| l as usize + 1);
+    let len = usize::from(negative) + whole_digits + if decimals > 0 { decimals + 1 } else { 0 };
+    // Longest: a sign, 20 digits, the point and 9 decimals.
+    let mut buf = [b'0'; 32];
+    let mut end = len;
     if decimals > 0 {
-        i = digits_into(&mut buf, i, n % scale, decimals);
-        i -= 1;
-        buf[i] = b'.';
+        digits_into(&mut buf, end, fraction);
+        end -= decimals + 1;
+        buf[end] = b'.';
     }
-    i = digits_into(&mut buf, i, n / scale, 1);
+    digits_into(&mut buf, end, whole);
     if negative {
-        i -= 1;
-        buf[i] = b'-';
+        buf[0] = b'-';
     }
-    out.extend_from_slice(&buf[i..]);
+    let start = out.len();
+    out.extend_from_slice(&buf);
+    out.truncate(start + len);
 }
 
 const POW10_U64: [u64; 10] = [
@@ -90,29 +99,18 @@ const DIGIT_PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
 6061626364656667686970717273747576777879\
 8081828384858687888990919293949596979899";
 
-/// Writes `n` in decimal so that it ends just before `end`, zero-padded to at least
-/// `min_digits`; returns where it starts.
-fn digits_into(buf: &mut [u8; 32], mut end: usize, mut n: u64, min_digits: usize) -> usize {
-    let start = end - min_digits;
-    while n >= 100 {
+/// Writes `n`'s significant digits so that they end just before `end` (nothing for 0: the
+/// buffer's zeros are its digits and padding).
+fn digits_into(buf: &mut [u8; 32], mut end: usize, mut n: u64) {
+    while n >= 10 {
         let pair = (n % 100) as usize * 2;
         n /= 100;
         end -= 2;
         buf[end..end + 2].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
     }
-    if n >= 10 {
-        let pair = n as usize * 2;
-        end -= 2;
-        buf[end..end + 2].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
-    } else {
-        end -= 1;
-        buf[end] = b'0' + n as u8;
+    if n > 0 {
+        buf[end - 1] = b'0' + n as u8;
     }
-    while end > start {
-        end -= 1;
-        buf[end] = b'0';
-    }
-    end
 }
 
 /// `t_us` as seconds with six decimals, exactly (t = 12.345678 s).
@@ -138,8 +136,15 @@ impl<W: Write> TrajectoryWriter<W> {
         })
     }
 
+    /// The row of the simulation as it is now.
     pub fn write_row(&mut self, sim: &Simulation) -> io::Result<()> {
-        let b = &sim.state.body;
+        self.write_row_at(sim, sim.time_us, &sim.state.body)
+    }
+
+    /// The row at `t_us` with the body in state `b` (the state inside the last step, from
+    /// [`Simulation::state_at`], for rows between steps): the commands and the environment as
+    /// that step saw them, the faults active at `t_us`.
+    pub fn write_row_at(&mut self, sim: &Simulation, t_us: u64, b: &BodyState) -> io::Result<()> {
         let e = b.euler();
         let psi = match self.last_psi {
             Some(prev) => unwrap_angle(prev, e.yaw),
@@ -155,7 +160,7 @@ impl<W: Write> TrajectoryWriter<W> {
         let line = &mut self.line;
         line.clear();
         // The time from the integer µs clock, exactly: t = 12.345678 s has six decimals.
-        push_micros(line, sim.time_us);
+        push_micros(line, t_us);
         for x in [
             p.x, p.y, p.z, e.roll, e.pitch, psi, v.x, v.y, v.z, w.x, w.y, w.z,
         ] {
@@ -180,7 +185,12 @@ impl<W: Write> TrajectoryWriter<W> {
         line.push(b',');
         push_fixed(line, wind_angle.to_degrees(), 3);
         line.push(b',');
-        for (i, f) in sim.faults().active().enumerate() {
+        let active = sim
+            .faults()
+            .faults()
+            .iter()
+            .filter(|f| f.is_active_at(t_us));
+        for (i, f) in active.enumerate() {
             let sep = if i == 0 { "" } else { ";" };
             let _ = write!(line, "{sep}{}:{}", f.target, f.kind_text());
         }

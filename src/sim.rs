@@ -5,7 +5,7 @@ use crate::actuators::{ActuatorKind, PerActuator, MAX_ACTUATORS};
 use crate::blow_up::{check_state, BlowUp};
 use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
-use crate::physics::integrator::{rk4_step_raw, Integrable};
+use crate::physics::integrator::{rk4_stages, Integrable, Rk4Step, RK4_WEIGHTS};
 use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::vehicle::{Drive, Dynamics, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -62,6 +62,10 @@ pub struct Simulation {
     /// Set when a step produced a state that is not finite or is exploding: the simulation
     /// then holds its last sane state and refuses to step until it is reset.
     blow_up: Option<Box<BlowUp>>,
+    /// The last step's start (µs) and RK4 stages, kept only when asked for
+    /// ([`Simulation::keep_steps`]): `simulate`'s rows between steps come from them.
+    last_step: Option<(u64, Rk4Step<SimState>)>,
+    keep_steps: bool,
 }
 
 impl Simulation {
@@ -81,6 +85,8 @@ impl Simulation {
             charge_used_ah: 0.0,
             faults: FaultPlan::default(),
             blow_up: None,
+            last_step: None,
+            keep_steps: false,
         };
         sim.settle_instant_actuators();
         sim
@@ -120,6 +126,7 @@ impl Simulation {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
         self.blow_up = None;
+        self.last_step = None;
         if let Some(sea) = self.sea.as_mut() {
             sea.reset();
             self.update_sea(0, 0.0);
@@ -250,18 +257,16 @@ impl Simulation {
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         let thrust = vehicle.step_thrust(&drive);
-        let mut next = rk4_step_raw(&self.state, h, |s| {
+        let k = rk4_stages(&self.state, h, |s| {
             vehicle
                 .derivative_in_step(s, &drive, external, Some(&thrust))
                 .0
         });
-        if let Dynamics::Wheeled(robot) = &self.vehicle.dynamics {
-            // The body's velocity is the wheels' twist, exactly: no drift between the two.
-            robot.clamp_joints(&mut next.joints);
-            let twist = robot.twist(&next.joints);
-            next.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
-            next.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
-        }
+        let mut next = self.state.advanced(
+            &SimState::combine([&k[0], &k[1], &k[2], &k[3]], RK4_WEIGHTS),
+            h,
+        );
+        self.vehicle.settle_wheels(&mut next);
         // Before renormalising, which would turn a NaN quaternion into the identity.
         if let Some(finding) = check_state(&next) {
             self.blow_up = Some(Box::new(BlowUp::new(
@@ -276,10 +281,41 @@ impl Simulation {
             return false;
         }
         next.after_step();
+        if self.keep_steps {
+            let step = Rk4Step {
+                start: self.state,
+                h,
+                k,
+            };
+            self.last_step = Some((t_us, step));
+        }
         self.state = next;
         self.charge_used_ah += drive.current * h / 3600.0;
         self.steps += 1;
         true
+    }
+
+    /// From now on, keep each step's RK4 stages (about 1.5 kB copied a step), so that
+    /// [`Simulation::state_at`] can give the state anywhere inside the last step.
+    pub fn keep_steps(&mut self) {
+        self.keep_steps = true;
+    }
+
+    /// The state at `t_us` inside the last step (its start excluded, its end included), from
+    /// RK4's continuous extension of that step's own stages (third order; exact at the step's
+    /// end); `None` outside it, or when steps are not kept ([`Simulation::keep_steps`]).
+    pub fn state_at(&self, t_us: u64) -> Option<SimState> {
+        let (from_us, step) = self.last_step.as_ref()?;
+        if t_us <= *from_us || t_us > self.time_us {
+            return None;
+        }
+        if t_us == self.time_us {
+            return Some(self.state);
+        }
+        let theta = ((t_us - from_us) as f64 * 1e-6 / step.h).min(1.0);
+        let mut s = step.at(theta);
+        self.vehicle.settle_wheels(&mut s);
+        Some(s)
     }
 
     /// One physics step of `dt_us` (nothing once the simulation has blown up).

@@ -170,8 +170,7 @@ impl Integrable for SimState {
         }
     }
 
-    fn combine(d: [&SimDerivative; 4]) -> SimDerivative {
-        let w = [1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0];
+    fn combine(d: [&SimDerivative; 4], w: [f64; 4]) -> SimDerivative {
         let mut actuators = [0.0; MAX_ACTUATORS];
         let mut joints = [0.0; MAX_JOINTS];
         for (k, dk) in d.iter().enumerate() {
@@ -195,6 +194,18 @@ impl Integrable for SimState {
 }
 
 impl Vehicle {
+    /// A wheeled robot's body velocity is its wheels' twist, exactly (no drift between the
+    /// two): set so after RK4 has moved the joints, their limits applied. Nothing for a
+    /// marine craft.
+    pub fn settle_wheels(&self, state: &mut SimState) {
+        if let Dynamics::Wheeled(robot) = &self.dynamics {
+            robot.clamp_joints(&mut state.joints);
+            let twist = robot.twist(&state.joints);
+            state.body.velocity_body = Vector3::new(twist.x, twist.y, 0.0);
+            state.body.rates_body = Vector3::new(0.0, 0.0, twist.z);
+        }
+    }
+
     /// The marine body, if this is a marine craft.
     pub fn marine(&self) -> Option<&MarineBody> {
         match &self.dynamics {

@@ -255,3 +255,87 @@ fn current_carries_a_drifting_vehicle_toward_where_it_flows() {
         assert!(!o.status.success() && err.contains(says), "{bad}: {err}");
     }
 }
+
+/// `simulate` at the vehicle's recommended step (50 ms for the Otter) against the same run at
+/// 1 ms: rows every 20 ms at exact times either way (those inside a 50 ms step from RK4's
+/// continuous extension), commands acting at their windows' times although they fall inside
+/// steps, and the trajectories within a fraction of a millimetre of each other.
+#[test]
+fn simulate_at_its_recommended_step_gives_the_fine_runs_rows() {
+    let run = |dt: Option<&str>| {
+        let out = std::env::temp_dir().join(format!(
+            "marine-sitl-cli-dense-{}-{}.csv",
+            std::process::id(),
+            dt.unwrap_or("rec")
+        ));
+        let mut args = vec![
+            "simulate",
+            "params/vehicles/otter.toml",
+            "--duration",
+            "30",
+            "--set",
+            "port=0.8@3.01:12.37",
+            "--set",
+            "starboard=0.4@5.005:30",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(dt) = dt {
+            args.extend(["--dt", dt]);
+        }
+        let o = marine_sitl(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(&out).unwrap();
+        let _ = std::fs::remove_file(&out);
+        let rows: Vec<Vec<f64>> = text
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let (numbers, _) = l.rsplit_once(',').unwrap();
+                numbers.split(',').map(|x| x.parse().unwrap()).collect()
+            })
+            .collect();
+        (String::from_utf8_lossy(&o.stderr).into_owned(), rows)
+    };
+    let (note, coarse) = run(None);
+    assert!(note.contains("step 50 ms recommended"), "{note}");
+    let (_, fine) = run(Some("0.001"));
+    assert_eq!(coarse.len(), 1501, "t = 0, 0.02, …, 30");
+    assert_eq!(fine.len(), coarse.len());
+    for (k, (c, f)) in coarse.iter().zip(&fine).enumerate() {
+        assert_eq!(c[0], k as f64 / 50.0, "row {k}'s time");
+        // The commands as received, on at the first row at or after their window's start.
+        let port = if (3.01..12.37).contains(&c[0]) {
+            0.8
+        } else {
+            0.0
+        };
+        assert_eq!(c[13], port, "port at {} s", c[0]);
+        let starboard = if (5.005..30.0).contains(&c[0]) {
+            0.4
+        } else {
+            0.0
+        };
+        assert_eq!(c[14], starboard, "starboard at {} s", c[0]);
+        // x, y, ψ, u, v, r (columns 1, 2, 6, 7, 8, 12).
+        for (col, tol) in [
+            (1, 1e-3),
+            (2, 1e-3),
+            (6, 1e-4),
+            (7, 1e-3),
+            (8, 1e-3),
+            (12, 1e-3),
+        ] {
+            assert!(
+                (c[col] - f[col]).abs() < tol,
+                "column {col} at {} s: {} at 50 ms, {} at 1 ms",
+                c[0],
+                c[col],
+                f[col]
+            );
+        }
+    }
+    // The run went somewhere: the comparison is not of a boat at rest.
+    let last = coarse.last().unwrap();
+    assert!(last[1].hypot(last[2]) > 10.0, "{last:?}");
+}

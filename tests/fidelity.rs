@@ -9,18 +9,54 @@
 mod common;
 use common::*;
 use marine_sitl::stability::recommended_dt;
+use marine_sitl::vehicle::SimState;
 use marine_sitl::{Simulation, Vehicle};
 
 /// The steps every comparison runs at (µs): 1 ms, and the vehicle's recommended step.
 fn steps(vehicle: &Vehicle) -> [u64; 2] {
-    let rec = recommended_dt(vehicle).unwrap();
-    // The samples below are every 20 ms (and 0.1 s); the recommended step must land on them.
-    assert!(
-        20_000 % rec.dt_us == 0,
-        "recommended {} µs does not divide the 20 ms samples",
-        rec.dt_us
-    );
-    [1000, rec.dt_us]
+    [1000, recommended_dt(vehicle).unwrap().dt_us]
+}
+
+/// Runs `sim` to `end_us` as `simulate` does: the commands set by `set(t)` at each step's
+/// start, steps ending at the `edges` where they change (s) and at `end_us`, and `sample`
+/// given the state at every multiple of `every_us` — between steps from RK4's continuous
+/// extension of the step they fall in.
+fn drive(
+    sim: &mut Simulation,
+    end_us: u64,
+    every_us: u64,
+    edges: &[f64],
+    mut set: impl FnMut(f64, &mut Simulation),
+    mut sample: impl FnMut(u64, &SimState),
+) {
+    sim.keep_steps();
+    let dt_us = sim.dt_us;
+    let edges_us: Vec<u64> = edges.iter().map(|t| (t * 1e6).round() as u64).collect();
+    let mut next_sample = 0;
+    loop {
+        // Divided, not multiplied by 1e-6: the quotient is correctly rounded, so a step at
+        // 30.02 s is at the `30.02` of a window, at any step.
+        set(sim.time_us as f64 / 1e6, sim);
+        if next_sample == sim.time_us {
+            sample(sim.time_us, &sim.state);
+            next_sample += every_us;
+        }
+        if sim.time_us >= end_us {
+            break;
+        }
+        let mut until = (sim.time_us + dt_us).min(end_us);
+        for e in &edges_us {
+            if *e > sim.time_us && *e < until {
+                until = *e;
+            }
+        }
+        sim.advance(until - sim.time_us);
+        assert!(sim.blow_up().is_none(), "{:?}", sim.blow_up());
+        while next_sample < sim.time_us {
+            sample(next_sample, &sim.state_at(next_sample).unwrap());
+            next_sample += every_us;
+        }
+    }
 }
 
 /// A quantity of one run at both steps against the reference: each within `tol` of it
@@ -62,30 +98,32 @@ fn both_within(what: &str, at: [f64; 2], reference: f64, tol: f64, dt_us: [u64; 
     );
 }
 
-/// Runs a vehicle with per-actuator commands as a function of time; returns (t, x, y, u)
-/// sampled every 20 ms, as the reference rows are.
+/// Runs a vehicle with per-actuator commands as a function of time, changing at `edges`
+/// (s); returns (t, x, y, u) sampled every 20 ms, as the reference rows are.
 fn run(
     vehicle: Vehicle,
     dt_us: u64,
     duration_s: f64,
+    edges: &[f64],
     commands: impl Fn(f64) -> Vec<f64>,
 ) -> Vec<[f64; 4]> {
     let mut sim = Simulation::new(vehicle, dt_us);
     let mut out = Vec::new();
     let end = (duration_s * 1e6) as u64;
-    while sim.time_us <= end {
-        // Divided, not multiplied by 1e-6: the quotient is correctly rounded, so a step at
-        // 30.02 s is at the `30.02` of a window, at any step.
-        let t = sim.time_us as f64 / 1e6;
-        if sim.time_us.is_multiple_of(20_000) {
-            let b = &sim.state.body;
-            out.push([t, b.position_ned.x, b.position_ned.y, b.velocity_body.x]);
-        }
+    let set = |t: f64, sim: &mut Simulation| {
         for (i, c) in commands(t).into_iter().enumerate() {
             sim.set_command(i, c);
         }
-        sim.step();
-    }
+    };
+    drive(&mut sim, end, 20_000, edges, set, |t_us, s| {
+        let b = &s.body;
+        out.push([
+            t_us as f64 / 1e6,
+            b.position_ned.x,
+            b.position_ned.y,
+            b.velocity_body.x,
+        ]);
+    });
     out
 }
 
@@ -118,7 +156,7 @@ fn otter_at_100_rad_s_matches_the_reference() {
     let c = 100.0 / n_max("otter.toml");
     let dt = steps(&reference_otter());
     let last = dt.map(|dt| {
-        let ours = run(reference_otter(), dt, 100.0, |_| vec![c, c]);
+        let ours = run(reference_otter(), dt, 100.0, &[], |_| vec![c, c]);
         let last = *ours.last().unwrap();
         assert!((last[0] - 100.0).abs() < 1e-9);
         last
@@ -139,7 +177,7 @@ fn the_catalogue_otter_differs_from_the_reference_by_its_payload_push_alone() {
     let v = load("otter.toml");
     let dt = steps(&v);
     let u = dt.map(|dt| {
-        run(load("otter.toml"), dt, 100.0, |_| vec![c, c])
+        run(load("otter.toml"), dt, 100.0, &[], |_| vec![c, c])
             .last()
             .unwrap()[3]
     });
@@ -156,7 +194,7 @@ fn the_catalogue_otter_differs_from_the_reference_by_its_payload_push_alone() {
     let x30_ref = RefTrajectory::read(&reference("pvs_otter_stepInput.csv")).at("x", 30.0);
     let dt = steps(&reference_otter());
     let x30 = dt.map(|dt| {
-        run(reference_otter(), dt, 30.0, |_| vec![0.0, 0.0])
+        run(reference_otter(), dt, 30.0, &[], |_| vec![0.0, 0.0])
             .last()
             .unwrap()[1]
     });
@@ -172,7 +210,7 @@ fn otter_step_input_follows_the_reference_path() {
     // t = 30.02 s), else 0; 120 rad/s is beyond n_max and saturates.
     let dt = steps(&reference_otter());
     let ours = dt.map(|dt| {
-        run(reference_otter(), dt, 200.0, |t| {
+        run(reference_otter(), dt, 200.0, &[30.02, 100.0], |t| {
             if (30.02..100.0).contains(&t) {
                 vec![80.0 / n, 120.0 / n]
             } else {
@@ -224,9 +262,11 @@ fn remus100_straight_at_1525_rpm_matches_the_reference() {
     let reference = RefTrajectory::read(&reference("pvs_remus100_straight_1525rpm.csv"));
     let dt = steps(&load("remus100.toml"));
     let last = dt.map(|dt| {
-        *run(load("remus100.toml"), dt, 100.0, |_| vec![1.0, 0.0, 0.0])
-            .last()
-            .unwrap()
+        *run(load("remus100.toml"), dt, 100.0, &[], |_| {
+            vec![1.0, 0.0, 0.0]
+        })
+        .last()
+        .unwrap()
     });
     let (u_ref, x_ref) = (reference.at("u", 100.0), reference.at("x", 100.0));
     println!("remus100 1525 rpm:");
@@ -257,6 +297,7 @@ fn run_remus(
     dt_us: u64,
     duration_s: f64,
     start_depth: f64,
+    edges: &[f64],
     commands: impl Fn(f64) -> [f64; 3],
 ) -> Vec<Sample> {
     let mut sim = Simulation::new(load_at("remus100.toml", Some(start_depth)), dt_us);
@@ -267,31 +308,29 @@ fn run_remus(
     let end = (duration_s * 1e6).round() as u64;
     let mut psi_prev = 0.0;
     let mut psi_unwrapped = 0.0;
-    while sim.time_us <= end {
-        let t = sim.time_us as f64 / 1e6;
-        if sim.time_us.is_multiple_of(100_000) {
-            let b = &sim.state.body;
-            let e = b.euler();
-            psi_unwrapped += marine_sitl::math::unwrap_angle(psi_prev, e.yaw) - psi_prev;
-            psi_prev = e.yaw;
-            out.push(Sample {
-                t,
-                pos: [
-                    b.position_ned.x,
-                    b.position_ned.y,
-                    b.position_ned.z - start_depth,
-                ],
-                theta: e.pitch,
-                psi: psi_unwrapped,
-                r: b.rates_body.z,
-            });
-        }
+    let set = |t: f64, sim: &mut Simulation| {
         let [rudder, stern, rpm] = commands(t);
         sim.set_command(0, rpm / n_max);
         sim.set_command(1, rudder / max_rudder);
         sim.set_command(2, stern / max_stern);
-        sim.step();
-    }
+    };
+    drive(&mut sim, end, 100_000, edges, set, |t_us, s| {
+        let b = &s.body;
+        let e = b.euler();
+        psi_unwrapped += marine_sitl::math::unwrap_angle(psi_prev, e.yaw) - psi_prev;
+        psi_prev = e.yaw;
+        out.push(Sample {
+            t: t_us as f64 / 1e6,
+            pos: [
+                b.position_ned.x,
+                b.position_ned.y,
+                b.position_ned.z - start_depth,
+            ],
+            theta: e.pitch,
+            psi: psi_unwrapped,
+            r: b.rates_body.z,
+        });
+    });
     out
 }
 
@@ -360,7 +399,7 @@ fn remus_turning_circle(file: &str, rudder_deg: f64, rpm: f64) {
     let reference = reference_samples(file);
     let dt = remus_steps();
     let ours = dt.map(|dt| {
-        run_remus(dt, 200.0, REMUS_START_DEPTH, |_| {
+        run_remus(dt, 200.0, REMUS_START_DEPTH, &[], |_| {
             [rudder_deg.to_radians(), 0.0, rpm]
         })
     });
@@ -401,7 +440,7 @@ fn remus_stern_plane_run(file: &str, stern_deg: f64, rpm: f64) {
     let reference = reference_samples(file);
     let dt = remus_steps();
     let a = dt.map(|dt| {
-        let ours = run_remus(dt, 100.0, REMUS_START_DEPTH, |_| {
+        let ours = run_remus(dt, 100.0, REMUS_START_DEPTH, &[], |_| {
             [0.0, stern_deg.to_radians(), rpm]
         });
         at(&ours, 100.0)
@@ -444,7 +483,15 @@ fn remus100_rudder_and_stern_plane_steps_follow_the_reference_path() {
         [rudder.to_radians(), stern.to_radians(), 1400.0]
     };
     let dt = remus_steps();
-    let ours = dt.map(|dt| run_remus(dt, 150.0, REMUS_START_DEPTH, schedule));
+    let ours = dt.map(|dt| {
+        run_remus(
+            dt,
+            150.0,
+            REMUS_START_DEPTH,
+            &[20.02, 40.02, 60.0, 80.0, 100.0],
+            schedule,
+        )
+    });
     // Position RMS of `a` against `b` at the reference's times.
     let rms_against = |a: &[Sample], b: &[Sample]| {
         let mut sum_sq = 0.0;

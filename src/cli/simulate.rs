@@ -20,11 +20,12 @@ pub struct SimulateArgs {
     pub duration: f64,
     /// Physics step (s), 1e-6..1. Without it, the step `check` recommends for the vehicle
     /// (a fraction of its stiffest mode's stable RK4 step and of its fastest actuator lag,
-    /// e.g. 20 ms), made shorter if need be to divide --every.
+    /// e.g. 50 ms), made shorter with --record to divide --every. Steps also end where a
+    /// --set window or a --fault starts or ends.
     #[arg(long)]
     pub dt: Option<f64>,
-    /// Interval between output rows (s): rows at its multiples (with an explicit --dt that
-    /// does not divide it, rounded to a whole number of steps).
+    /// Interval between output rows (s): rows at its multiples, whatever the step (those
+    /// between steps from RK4's continuous extension of the step they fall in).
     #[arg(long, default_value_t = 0.02)]
     pub every: f64,
     /// Actuator command: NAME=VALUE with VALUE in −1..1, optionally only from T0 to T1 s
@@ -152,11 +153,17 @@ pub struct ChosenStep {
     pub note: String,
 }
 
-/// `--dt` if given, else the vehicle's recommended step (src/stability.rs), shortened to the
-/// longest whole-µs step not above it that divides `every_us`, so that rows fall at exact
-/// multiples of --every (`every_us / k` for the smallest k that divides it: 20 ms for
-/// --every 0.02, 12.5 ms for --every 0.05, --every itself when it is shorter).
-pub fn choose_step(dt: Option<f64>, vehicle: &crate::Vehicle, every_us: u64) -> ChosenStep {
+/// `--dt` if given, else the vehicle's recommended step (src/stability.rs). Rows need not
+/// fall on steps (those between come from each step's own RK4 stages), but a Foxglove
+/// recording publishes the simulation as it is after a step: with `divide_us`, the
+/// recommended step is shortened to the longest whole-µs step not above it that divides it
+/// (`divide_us / k` for the smallest k that divides it: 20 ms for --every 0.02, 12.5 ms for
+/// --every 0.05, --every itself when it is shorter).
+pub fn choose_step(
+    dt: Option<f64>,
+    vehicle: &crate::Vehicle,
+    divide_us: Option<u64>,
+) -> ChosenStep {
     if let Some(dt) = dt {
         let dt_us = ((dt * 1e6).round() as u64).max(1);
         return ChosenStep {
@@ -171,11 +178,16 @@ pub fn choose_step(dt: Option<f64>, vehicle: &crate::Vehicle, every_us: u64) -> 
             format!("the default: no recommendation, {e}"),
         ),
     };
-    let mut k = every_us.div_ceil(recommended).max(1);
-    while !every_us.is_multiple_of(k) {
-        k += 1;
-    }
-    let dt_us = every_us / k;
+    let dt_us = match divide_us {
+        None => recommended,
+        Some(every_us) => {
+            let mut k = every_us.div_ceil(recommended).max(1);
+            while !every_us.is_multiple_of(k) {
+                k += 1;
+            }
+            every_us / k
+        }
+    };
     let note = if dt_us == recommended {
         format!(
             "step {} recommended for this vehicle ({why}); --dt to choose another",
@@ -183,13 +195,47 @@ pub fn choose_step(dt: Option<f64>, vehicle: &crate::Vehicle, every_us: u64) -> 
         )
     } else {
         format!(
-            "step {}: the recommended {} ({why}) shortened to divide --every {}; --dt to choose another",
+            "step {}: the recommended {} ({why}) shortened to divide --every {} for --record; --dt to choose another",
             step_text(dt_us),
             step_text(recommended),
-            step_text(every_us)
+            step_text(divide_us.unwrap_or(dt_us))
         )
     };
     ChosenStep { dt_us, note }
+}
+
+/// The first whole µs at or after `t_s` as the command windows compare it (`t_us / 1e6 >=
+/// t_s`, see `run`'s loop): where a window's edge is.
+fn first_us_at_or_after(t_s: f64) -> u64 {
+    let mut us = (t_s * 1e6).ceil().max(0.0) as u64;
+    while us > 0 && (us - 1) as f64 / 1e6 >= t_s {
+        us -= 1;
+    }
+    while (us as f64 / 1e6) < t_s {
+        us += 1;
+    }
+    us
+}
+
+/// The times (µs, sorted, each once) at which a command window or a fault starts or ends:
+/// steps end there, so that each takes effect when it was given, whatever the step.
+fn event_times(windows: &[CommandWindow], faults: &crate::faults::FaultPlan) -> Vec<u64> {
+    let mut times: Vec<u64> = windows
+        .iter()
+        .flat_map(|w| [w.from_s, w.to_s])
+        .filter(|t| t.is_finite() && *t > 0.0 && *t < 1e12)
+        .map(first_us_at_or_after)
+        .chain(
+            faults
+                .faults()
+                .iter()
+                .flat_map(|f| [f.from_us, f.to_us])
+                .filter(|t| *t != crate::faults::FOREVER_US),
+        )
+        .collect();
+    times.sort_unstable();
+    times.dedup();
+    times
 }
 
 pub fn run(args: SimulateArgs) -> Result<(), CliError> {
@@ -250,18 +296,21 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let n_act = names.len();
 
     let every_us = ((args.every * 1e6).round() as u64).max(1);
-    let step = choose_step(args.dt, &vehicle, every_us);
+    let step = choose_step(args.dt, &vehicle, args.record.as_ref().map(|_| every_us));
     eprintln!("simulate: {}", step.note);
     let dt_us = step.dt_us;
     let mut sim = Simulation::new(vehicle, dt_us);
     sim.set_sea(sea);
     sim.external_wrench = wrench;
+    let events = event_times(&windows, &plan);
     sim.set_faults(plan);
     let end_us = (args.duration * 1e6).round() as u64;
-    let every_steps = ((every_us as f64 / dt_us as f64).round() as u64).max(1);
-    // Rows where the clock is at a multiple of this: every --every when the step divides it
-    // (always so for the recommended step), else every whole number of steps nearest it.
-    let row_us = every_steps * dt_us;
+    // Rows at the multiples of --every, exactly: at a step's end from the simulation, inside
+    // a step from its RK4 stages.
+    let row_us = every_us;
+    if args.out.is_some() {
+        sim.keep_steps();
+    }
 
     let mut writer = match &args.out {
         Some(path) => {
@@ -306,6 +355,8 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let start_pos = sim.state.body.position_ned;
     let mut last_pos = start_pos;
     let mut path_length = 0.0;
+    let mut next_row_us = 0;
+    let mut next_event = 0;
     loop {
         // Divided, not multiplied by 1e-6: the quotient is correctly rounded, so a step at
         // 30.02 s is at the `30.02` a window was given as, whatever the step.
@@ -313,10 +364,11 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         for (i, c) in cmds.iter().enumerate().take(n_act) {
             sim.set_command(i, *c);
         }
-        if sim.time_us.is_multiple_of(row_us) {
+        if next_row_us == sim.time_us {
             if let Some(w) = writer.as_mut() {
                 w.write_row(&sim).map_err(io_err)?;
             }
+            next_row_us += row_us;
         }
         if let Some(v) = view.as_mut() {
             v.publish(&sim);
@@ -324,13 +376,18 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         if sim.time_us >= end_us {
             break;
         }
-        let left = end_us - sim.time_us;
-        if left < dt_us {
-            // A --duration that is not a whole number of steps ends on a shorter last step,
-            // at --duration exactly.
-            sim.advance(left);
-        } else {
+        // The step ends at the next command or fault event, or at --duration, if sooner.
+        while events.get(next_event).is_some_and(|t| *t <= sim.time_us) {
+            next_event += 1;
+        }
+        let until = events
+            .get(next_event)
+            .map_or(end_us, |t| (*t).min(end_us))
+            .min(sim.time_us + dt_us);
+        if until - sim.time_us == dt_us {
             sim.step();
+        } else {
+            sim.advance(until - sim.time_us);
         }
         if let Some(b) = sim.blow_up() {
             // The rows up to the last finite state stay in the CSV for a look at the growth.
@@ -338,6 +395,14 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
                 w.flush().map_err(io_err)?;
             }
             return Err(CliError::BlowUp(Box::new(b.clone())));
+        }
+        if let Some(w) = writer.as_mut() {
+            while next_row_us < sim.time_us {
+                let inside = sim.state_at(next_row_us).unwrap_or(sim.state);
+                w.write_row_at(&sim, next_row_us, &inside.body)
+                    .map_err(io_err)?;
+                next_row_us += row_us;
+            }
         }
         let p = sim.state.body.position_ned;
         path_length += (p - last_pos).norm();
