@@ -24,7 +24,7 @@ pub struct TrajectoryWriter<W: Write> {
     line: Vec<u8>,
 }
 
-/// Appends `x` with `decimals` decimals (≤ 9), exactly as `format!("{x:.decimals$}")` writes
+/// Appends `x` with `DECIMALS` decimals (≤ 9), exactly as `format!("{x:.DECIMALS$}")` writes
 /// it, but without the general float formatter, which is exact at any magnitude and so several
 /// times slower than a row of a CSV can afford.
 ///
@@ -33,7 +33,8 @@ pub struct TrajectoryWriter<W: Write> {
 /// an ulp or so from ½ its rounding is the true product's. Ties within that, magnitudes above
 /// 4e15 (where the product has no fraction left to look at), NaN and infinities go to the
 /// formatter. The sign is kept as the formatter keeps it: −4e-7 and −0.0 print as `-0.000000`.
-pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
+pub fn push_fixed<const DECIMALS: usize>(out: &mut Vec<u8>, x: f64) {
+    let decimals = DECIMALS;
     const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
     let m = x.abs() * POW10[decimals];
     // NaN and infinities too (both fail `is_finite`).
@@ -48,7 +49,7 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
         return;
     }
     let n = if frac > 0.5 { whole + 1 } else { whole };
-    push_scaled(out, n, decimals, x.is_sign_negative());
+    push_scaled::<DECIMALS>(out, n, x.is_sign_negative());
 }
 
 /// `n`·10^−decimals with exactly that many decimals (and a minus sign if asked). The
@@ -57,7 +58,9 @@ pub fn push_fixed(out: &mut Vec<u8>, x: f64, decimals: usize) {
 /// right, and the buffer is appended whole and cut to length: no copy of a variable length
 /// (a library call a number) and no padding loop (a row has twenty numbers; these were a
 /// third of `simulate`'s run).
-fn push_scaled(out: &mut Vec<u8>, n: u64, decimals: usize, negative: bool) {
+fn push_scaled<const DECIMALS: usize>(out: &mut Vec<u8>, n: u64, negative: bool) {
+    // A constant: the divisions by 10^DECIMALS below are multiplications.
+    let decimals = DECIMALS;
     let scale = POW10_U64[decimals];
     let (whole, fraction) = (n / scale, n % scale);
     let whole_digits = whole.checked_ilog10().map_or(1, |l| l as usize + 1);
@@ -115,7 +118,7 @@ fn digits_into(buf: &mut [u8; 32], mut end: usize, mut n: u64) {
 
 /// `t_us` as seconds with six decimals, exactly (t = 12.345678 s).
 fn push_micros(out: &mut Vec<u8>, t_us: u64) {
-    push_scaled(out, t_us, 6, false);
+    push_scaled::<6>(out, t_us, false);
 }
 
 impl<W: Write> TrajectoryWriter<W> {
@@ -165,11 +168,11 @@ impl<W: Write> TrajectoryWriter<W> {
             p.x, p.y, p.z, e.roll, e.pitch, psi, v.x, v.y, v.z, w.x, w.y, w.z,
         ] {
             line.push(b',');
-            push_fixed(line, x, 6);
+            push_fixed::<6>(line, x);
         }
         for c in sim.commands().iter().take(sim.vehicle.actuators.len()) {
             line.push(b',');
-            push_fixed(line, *c, 6);
+            push_fixed::<6>(line, *c);
         }
         let env = &sim.vehicle.environment;
         let current = match sim.sea() {
@@ -180,10 +183,10 @@ impl<W: Write> TrajectoryWriter<W> {
         let (wind_speed, wind_angle) = crate::physics::wind_load::relative_wind(b, &r, env);
         for x in [env.surface_elevation, current.x, current.y, wind_speed] {
             line.push(b',');
-            push_fixed(line, x, 6);
+            push_fixed::<6>(line, x);
         }
         line.push(b',');
-        push_fixed(line, wind_angle.to_degrees(), 3);
+        push_fixed::<3>(line, wind_angle.to_degrees());
         line.push(b',');
         let active = sim
             .faults()
@@ -269,7 +272,11 @@ mod tests {
         for x in cases {
             for d in [0, 3, 6] {
                 out.clear();
-                push_fixed(&mut out, x, d);
+                match d {
+                    0 => push_fixed::<0>(&mut out, x),
+                    3 => push_fixed::<3>(&mut out, x),
+                    _ => push_fixed::<6>(&mut out, x),
+                }
                 let text = String::from_utf8(out.clone()).unwrap();
                 assert_eq!(text, format!("{x:.d$}"), "{x:e} with {d} decimals");
             }
