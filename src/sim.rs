@@ -301,7 +301,8 @@ impl Simulation {
         self.keep_steps = true;
     }
 
-    /// The state at `t_us` inside the last step (its start excluded, its end included), from
+    /// The state at `t_us` inside the last step (its start excluded, its end included; of an
+    /// `advance` in several sub-steps, the last sub-step), from
     /// RK4's continuous extension of that step's own stages (third order; exact at the step's
     /// end); `None` outside it, or when steps are not kept ([`Simulation::keep_steps`]).
     pub fn state_at(&self, t_us: u64) -> Option<SimState> {

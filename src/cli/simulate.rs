@@ -398,7 +398,10 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         }
         if let Some(w) = writer.as_mut() {
             while next_row_us < sim.time_us {
-                let inside = sim.state_at(next_row_us).unwrap_or(sim.state);
+                // Always inside: a step shorter than dt_us is one `advance` sub-step.
+                let inside = sim.state_at(next_row_us);
+                debug_assert!(inside.is_some(), "row at {next_row_us} µs outside the step");
+                let inside = inside.unwrap_or(sim.state);
                 w.write_row_at(&sim, next_row_us, &inside.body)
                     .map_err(io_err)?;
                 next_row_us += row_us;
