@@ -1,9 +1,10 @@
 //! The catalogue against Fossen's PythonVehicleSimulator (tests/reference/pvs_*.csv).
 //!
 //! The reference integrates with semi-implicit Euler at 20 ms; we use RK4, at 1 ms and at the
-//! step `simulate` takes by default (`recommended_dt`, 20 ms for both vehicles). Each test runs
-//! both: each must pass the tolerance against the reference, and the two must differ
-//! from each other by less than that tolerance. We take the reference's parameters and
+//! step `simulate` takes by default (`recommended_dt`, 50 ms for both vehicles, samples between
+//! steps from RK4's continuous extension, as `simulate`'s rows). Each test runs both: each must
+//! pass the tolerance against the reference, and the two must differ from each other
+//! by less than that tolerance. We take the reference's parameters and
 //! physics and never tune to its outcome.
 
 mod common;

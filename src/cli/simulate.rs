@@ -157,8 +157,8 @@ pub struct ChosenStep {
 /// fall on steps (those between come from each step's own RK4 stages), but a Foxglove
 /// recording publishes the simulation as it is after a step: with `divide_us`, the
 /// recommended step is shortened to the longest whole-µs step not above it that divides it
-/// (`divide_us / k` for the smallest k that divides it: 20 ms for --every 0.02, 12.5 ms for
-/// --every 0.05, --every itself when it is shorter).
+/// (`divide_us / k` for the smallest k that divides it; from 50 ms: 20 ms for --every 0.02,
+/// 40 ms for --every 0.12, --every itself when it is shorter).
 pub fn choose_step(
     dt: Option<f64>,
     vehicle: &crate::Vehicle,
