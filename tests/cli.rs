@@ -12,6 +12,18 @@ fn marine_sitl(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// A trajectory CSV's rows after its header: the numbers, and the last column (`faults`, text).
+fn csv_rows(text: &str) -> (Vec<Vec<f64>>, Vec<String>) {
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let (numbers, faults) = l.rsplit_once(',').unwrap();
+            let numbers = numbers.split(',').map(|x| x.parse().unwrap()).collect();
+            (numbers, faults.to_string())
+        })
+        .unzip()
+}
+
 #[test]
 fn simulate_writes_the_documented_csv() {
     let out = std::env::temp_dir().join(format!("marine-sitl-cli-{}.csv", std::process::id()));
@@ -33,15 +45,8 @@ fn simulate_writes_the_documented_csv() {
     let text = std::fs::read_to_string(&out).unwrap();
     let _ = std::fs::remove_file(&out);
     // The last column, `faults`, is text: empty without any.
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let (numbers, faults) = l.rsplit_once(',').unwrap();
-            assert_eq!(faults, "");
-            numbers.split(',').map(|x| x.parse().unwrap()).collect()
-        })
-        .collect();
+    let (rows, faults) = csv_rows(&text);
+    assert!(faults.iter().all(|f| f.is_empty()), "{faults:?}");
     assert_eq!(
         text.lines().next().unwrap(),
         "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,port,starboard,zeta,current_n,current_e,wind_speed_rel,wind_angle_rel,faults"
@@ -287,14 +292,7 @@ fn simulate_at_its_recommended_step_gives_the_fine_runs_rows() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let text = std::fs::read_to_string(&out).unwrap();
         let _ = std::fs::remove_file(&out);
-        let rows: Vec<Vec<f64>> = text
-            .lines()
-            .skip(1)
-            .map(|l| {
-                let (numbers, _) = l.rsplit_once(',').unwrap();
-                numbers.split(',').map(|x| x.parse().unwrap()).collect()
-            })
-            .collect();
+        let (rows, _) = csv_rows(&text);
         (String::from_utf8_lossy(&o.stderr).into_owned(), rows)
     };
     let (note, coarse) = run(None);

@@ -384,11 +384,8 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             .get(next_event)
             .map_or(end_us, |t| (*t).min(end_us))
             .min(sim.time_us + dt_us);
-        if until - sim.time_us == dt_us {
-            sim.step();
-        } else {
-            sim.advance(until - sim.time_us);
-        }
+        // One step of dt_us, or one shorter one.
+        sim.advance(until - sim.time_us);
         if let Some(b) = sim.blow_up() {
             // The rows up to the last finite state stay in the CSV for a look at the growth.
             if let Some(w) = writer.as_mut() {
