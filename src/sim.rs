@@ -5,9 +5,9 @@ use crate::actuators::{ActuatorKind, PerActuator, MAX_ACTUATORS};
 use crate::blow_up::{check_state, BlowUp};
 use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
-use crate::physics::integrator::{rk4_stages, Integrable, Rk4Step, RK4_WEIGHTS};
+use crate::physics::integrator::{rk4_advance, rk4_stages, Integrable, Rk4Step};
 use crate::sea::{LocalSea, Sea, SeaSpec};
-use crate::vehicle::{Drive, Dynamics, SimState, Vehicle};
+use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 /// Default physics step (µs): 1 kHz.
@@ -62,9 +62,11 @@ pub struct Simulation {
     /// Set when a step produced a state that is not finite or is exploding: the simulation
     /// then holds its last sane state and refuses to step until it is reset.
     blow_up: Option<Box<BlowUp>>,
-    /// The last step's start (µs) and RK4 stages, kept only when asked for
-    /// ([`Simulation::keep_steps`]): `simulate`'s rows between steps come from them.
-    last_step: Option<(u64, Rk4Step<SimState>)>,
+    /// The last step's RK4 stages, written in place at every step (its start only when steps
+    /// are kept: [`Simulation::keep_steps`]), and when kept the step's start (µs): `simulate`'s
+    /// rows between steps come from them.
+    step: Rk4Step<SimState>,
+    last_step_from_us: Option<u64>,
     keep_steps: bool,
 }
 
@@ -85,7 +87,12 @@ impl Simulation {
             charge_used_ah: 0.0,
             faults: FaultPlan::default(),
             blow_up: None,
-            last_step: None,
+            step: Rk4Step {
+                start: state,
+                h: 0.0,
+                k: [SimDerivative::default(); 4],
+            },
+            last_step_from_us: None,
             keep_steps: false,
         };
         sim.settle_instant_actuators();
@@ -126,7 +133,7 @@ impl Simulation {
         self.state = self.vehicle.initial_state();
         self.time_us = 0;
         self.blow_up = None;
-        self.last_step = None;
+        self.last_step_from_us = None;
         if let Some(sea) = self.sea.as_mut() {
             sea.reset();
             self.update_sea(0, 0.0);
@@ -257,15 +264,11 @@ impl Simulation {
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         let thrust = vehicle.step_thrust(&drive);
-        let k = rk4_stages(&self.state, h, |s| {
-            vehicle
-                .derivative_in_step(s, &drive, external, Some(&thrust))
-                .0
+        rk4_stages(&self.state, h, &mut self.step.k, |s, out| {
+            vehicle.derivative_into(s, &drive, external, Some(&thrust), out);
         });
-        let mut next = self.state.advanced(
-            &SimState::combine([&k[0], &k[1], &k[2], &k[3]], RK4_WEIGHTS),
-            h,
-        );
+        let mut next = self.state;
+        rk4_advance(&self.state, &self.step.k, h, &mut next);
         self.vehicle.settle_wheels(&mut next);
         // Before renormalising, which would turn a NaN quaternion into the identity.
         if let Some(finding) = check_state(&next) {
@@ -278,16 +281,15 @@ impl Simulation {
                 finding,
                 self.state,
             )));
+            // The stages are this failed step's now.
+            self.last_step_from_us = None;
             return false;
         }
         next.after_step();
         if self.keep_steps {
-            let step = Rk4Step {
-                start: self.state,
-                h,
-                k,
-            };
-            self.last_step = Some((t_us, step));
+            self.step.start = self.state;
+            self.step.h = h;
+            self.last_step_from_us = Some(t_us);
         }
         self.state = next;
         self.charge_used_ah += drive.current * h / 3600.0;
@@ -295,7 +297,7 @@ impl Simulation {
         true
     }
 
-    /// From now on, keep each step's RK4 stages (about 1.5 kB copied a step), so that
+    /// From now on, keep each step's RK4 stages (the stages are kept anyway: this copies the step's start, about 300 bytes), so that
     /// [`Simulation::state_at`] can give the state anywhere inside the last step.
     pub fn keep_steps(&mut self) {
         self.keep_steps = true;
@@ -306,8 +308,8 @@ impl Simulation {
     /// RK4's continuous extension of that step's own stages (third order; exact at the step's
     /// end); `None` outside it, or when steps are not kept ([`Simulation::keep_steps`]).
     pub fn state_at(&self, t_us: u64) -> Option<SimState> {
-        let (from_us, step) = self.last_step.as_ref()?;
-        if t_us <= *from_us || t_us > self.time_us {
+        let (from_us, step) = (self.last_step_from_us?, &self.step);
+        if t_us <= from_us || t_us > self.time_us {
             return None;
         }
         if t_us == self.time_us {

@@ -86,15 +86,19 @@ pub struct Drive {
 /// evaluated one by one at every stage.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepThrust {
-    columns: SMatrix<f64, 6, MAX_ACTUATORS>,
+    /// The columns in two halves of [`HALF`] actuators: most vehicles have no more than
+    /// eight, and their wrench is then one 6×8 product, not a 6×16 one half of zeros.
+    columns: [SMatrix<f64, 6, HALF>; 2],
     /// Which actuators the matrix holds (bit i for actuator i).
     members: u32,
     /// The farthest of them from the CO (m).
     reach: f64,
 }
 
+const HALF: usize = MAX_ACTUATORS / 2;
+
 // `StepThrust::members` has a bit per actuator.
-const _: () = assert!(MAX_ACTUATORS <= 32);
+const _: () = assert!(MAX_ACTUATORS <= 32 && MAX_ACTUATORS % 2 == 0);
 
 impl StepThrust {
     /// True where every member is fully under water (or the craft cannot breach: a surface
@@ -105,7 +109,12 @@ impl StepThrust {
     }
 
     fn wrench(&self, s: &SimState) -> Vector6<f64> {
-        self.columns * SVector::<f64, MAX_ACTUATORS>::from(s.actuators)
+        let half = |h: usize| SVector::<f64, HALF>::from_fn(|i, _| s.actuators[h * HALF + i]);
+        let mut w = self.columns[0] * half(0);
+        if self.members >> HALF != 0 {
+            w += self.columns[1] * half(1);
+        }
+        w
     }
 }
 
@@ -151,41 +160,44 @@ pub struct SimDerivative {
     pub joints: Joints,
 }
 
+impl Default for SimDerivative {
+    fn default() -> Self {
+        Self {
+            body: BodyDerivative::zero(),
+            actuators: [0.0; MAX_ACTUATORS],
+            joints: [0.0; MAX_JOINTS],
+        }
+    }
+}
+
 impl Integrable for SimState {
     type Derivative = SimDerivative;
 
-    fn advanced(&self, d: &SimDerivative, h: f64) -> SimState {
-        let mut actuators = self.actuators;
-        for (a, da) in actuators.iter_mut().zip(d.actuators.iter()) {
-            *a += da * h;
-        }
-        let mut joints = self.joints;
-        for (j, dj) in joints.iter_mut().zip(d.joints.iter()) {
-            *j += dj * h;
-        }
-        SimState {
-            body: self.body.advanced(&d.body, h),
-            actuators,
-            joints,
-        }
-    }
-
-    fn combine(d: [&SimDerivative; 4], w: [f64; 4]) -> SimDerivative {
-        let mut actuators = [0.0; MAX_ACTUATORS];
-        let mut joints = [0.0; MAX_JOINTS];
-        for (k, dk) in d.iter().enumerate() {
+    fn advance_into<const N: usize>(
+        &self,
+        d: [&SimDerivative; N],
+        w: [f64; N],
+        h: f64,
+        out: &mut SimState,
+    ) {
+        // As the body's: the weighted sum first, then one addition.
+        let (mut actuators, mut joints) = ([0.0; MAX_ACTUATORS], [0.0; MAX_JOINTS]);
+        for (dk, wk) in d.iter().zip(w) {
             for (a, da) in actuators.iter_mut().zip(dk.actuators.iter()) {
-                *a += w[k] * da;
+                *a += wk * da;
             }
             for (j, dj) in joints.iter_mut().zip(dk.joints.iter()) {
-                *j += w[k] * dj;
+                *j += wk * dj;
             }
         }
-        SimDerivative {
-            body: BodyDerivative::weighted([&d[0].body, &d[1].body, &d[2].body, &d[3].body], w),
-            actuators,
-            joints,
+        for ((o, x), a) in out.actuators.iter_mut().zip(&self.actuators).zip(actuators) {
+            *o = x + a * h;
         }
+        for ((o, x), j) in out.joints.iter_mut().zip(&self.joints).zip(joints) {
+            *o = x + j * h;
+        }
+        self.body
+            .advance_into(d.map(|dk| &dk.body), w, h, &mut out.body);
     }
 
     fn after_step(&mut self) {
@@ -335,15 +347,15 @@ impl Vehicle {
     /// The table thrusters of a step under `drive` as one matrix (see [`StepThrust`]).
     pub fn step_thrust(&self, drive: &Drive) -> StepThrust {
         let mut t = StepThrust {
-            columns: SMatrix::zeros(),
+            columns: [SMatrix::zeros(); 2],
             members: 0,
             reach: 0.0,
         };
         for (i, a) in self.actuators.iter().enumerate() {
             if let ActuatorKind::TableThruster(thruster) = &a.kind {
                 if drive.gains[i] != 0.0 {
-                    t.columns
-                        .set_column(i, &(thruster.wrench(1.0) * drive.gains[i]));
+                    t.columns[i / HALF]
+                        .set_column(i % HALF, &(thruster.wrench(1.0) * drive.gains[i]));
                     t.members |= 1 << i;
                     t.reach = t.reach.max(thruster.reach);
                 }
@@ -387,17 +399,20 @@ impl Vehicle {
             voltage: drive.voltage,
         };
         let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
-        for (i, ((a, x), gain)) in self
-            .actuators
-            .iter()
-            .zip(&s.actuators)
-            .zip(&drive.gains)
-            .enumerate()
-        {
-            if *gain == 0.0 || summed & (1 << i) != 0 {
+        // Only the actuators not summed already, one bit at a time (a ROV's thrusters are all
+        // in the step's matrix: nothing is left to visit).
+        let all = 1u32
+            .checked_shl(self.actuators.len() as u32)
+            .map_or(u32::MAX, |b| b - 1);
+        let mut rest = all & !summed;
+        while rest != 0 {
+            let i = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let (a, gain) = (&self.actuators[i], drive.gains[i]);
+            if gain == 0.0 {
                 continue;
             }
-            let wrench = a.wrench(*x, &ctx) * *gain;
+            let wrench = a.wrench(s.actuators[i], &ctx) * gain;
             each(
                 i,
                 match a.position() {
@@ -421,61 +436,56 @@ impl Vehicle {
         drive: &Drive,
         external: &Vector6<f64>,
     ) -> (SimDerivative, f64) {
-        self.derivative_in_step(s, drive, external, None)
+        let mut d = SimDerivative::default();
+        let fraction = self.derivative_into(s, drive, external, None, &mut d);
+        (d, fraction)
     }
 
-    /// [`Self::derivative`] at a stage of an RK4 step that began with `step_thrust`.
-    pub fn derivative_in_step(
+    /// [`Self::derivative`] written into `out` (the integrator's stages stay where they
+    /// are), at a stage of an RK4 step that began with `step_thrust` if given; returns the
+    /// submerged fraction.
+    pub fn derivative_into(
         &self,
         s: &SimState,
         drive: &Drive,
         external: &Vector6<f64>,
         step_thrust: Option<&StepThrust>,
-    ) -> (SimDerivative, f64) {
-        let mut actuators = [0.0; MAX_ACTUATORS];
+        out: &mut SimDerivative,
+    ) -> f64 {
+        out.actuators = [0.0; MAX_ACTUATORS];
         for (i, a) in self.actuators.iter().enumerate() {
-            actuators[i] = a.state_rate_at(s.actuators[i], drive.targets[i], drive.lag_rates[i]);
+            out.actuators[i] =
+                a.state_rate_at(s.actuators[i], drive.targets[i], drive.lag_rates[i]);
         }
         match &self.dynamics {
             Dynamics::Marine(body) => {
                 let flow = body.flow(&s.body, &self.environment);
                 let tau = external + self.actuator_wrench_in(body, s, &flow, drive, step_thrust);
                 let eval = body.evaluate_in(&s.body, &flow, &tau, &self.environment);
-                (
-                    SimDerivative {
-                        body: eval.derivative,
-                        actuators,
-                        joints: [0.0; MAX_JOINTS],
-                    },
-                    eval.submerged_fraction,
-                )
+                out.body = eval.derivative;
+                out.joints = [0.0; MAX_JOINTS];
+                eval.submerged_fraction
             }
-            Dynamics::Wheeled(robot) => (wheeled_derivative(robot, s, drive, actuators), 0.0),
+            Dynamics::Wheeled(robot) => {
+                wheeled_derivative(robot, s, drive, out);
+                0.0
+            }
         }
     }
 }
 
 /// Kinematics of a wheeled robot: the body moves with the twist of its wheels; ν̇ is the
 /// twist's rate of change along the joints' motion ([`WheeledRobot::twist_and_rate`]).
-fn wheeled_derivative(
-    robot: &WheeledRobot,
-    s: &SimState,
-    drive: &Drive,
-    actuators: PerActuator,
-) -> SimDerivative {
-    let joints_dot = robot.joint_rates_planned(&drive.commands, &drive.steer, &s.joints);
-    let (twist, twist_dot) = robot.twist_and_rate(&s.joints, &joints_dot);
+fn wheeled_derivative(robot: &WheeledRobot, s: &SimState, drive: &Drive, out: &mut SimDerivative) {
+    out.joints = robot.joint_rates_planned(&drive.commands, &drive.steer, &s.joints);
+    let (twist, twist_dot) = robot.twist_and_rate(&s.joints, &out.joints);
     let r = quat_to_matrix(&s.body.attitude);
     let v_body = Vector3::new(twist.x, twist.y, 0.0);
     let w_body = Vector3::new(0.0, 0.0, twist.z);
-    SimDerivative {
-        body: BodyDerivative {
-            position_ned: r * v_body,
-            attitude: quat_derivative(&s.body.attitude, &w_body),
-            velocity_body: Vector3::new(twist_dot.x, twist_dot.y, 0.0),
-            rates_body: Vector3::new(0.0, 0.0, twist_dot.z),
-        },
-        actuators,
-        joints: joints_dot,
-    }
+    out.body = BodyDerivative {
+        position_ned: r * v_body,
+        attitude: quat_derivative(&s.body.attitude, &w_body),
+        velocity_body: Vector3::new(twist_dot.x, twist_dot.y, 0.0),
+        rates_body: Vector3::new(0.0, 0.0, twist_dot.z),
+    };
 }

@@ -12,16 +12,18 @@ pub struct ThrusterTable {
     pub voltages: Vec<f64>,
     /// Increasing PWM values (µs), shared by every voltage.
     pub pwm_us: Vec<f64>,
-    /// `thrust_n[v][p]` (N, negative = reverse).
-    pub thrust_n: Vec<Vec<f64>>,
-    /// `current_a[v][p]` (A).
-    pub current_a: Vec<Vec<f64>>,
+    /// Thrust (N, negative = reverse) and current (A), row v at `v·stride`, each row and the
+    /// grid padded with a copy of its last entry ([`pad`]): an interval's upper point always
+    /// exists, so interpolation needs no branch at the grid's top end.
+    thrust_n: Vec<f64>,
+    current_a: Vec<f64>,
     /// 1 / the PWM spacing, and 1 / the voltage spacing, when evenly spaced.
     pwm_inv_step: Option<f64>,
     voltage_inv_step: Option<f64>,
 }
 
-/// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends). On an evenly
+/// Bracketing index and weight of `x` in increasing `xs` (clamped at the ends: the last
+/// point with weight 0 above them, which the padded grid interpolates exactly). On an evenly
 /// spaced grid (`inv_step` = Some: the T200 data's 4 µs and 2 V) the index and weight are
 /// computed with a multiplication, not searched and divided: a table thruster is looked up
 /// twice a step (thrust and current), and this was a tenth of the Heavy's step.
@@ -31,7 +33,7 @@ fn bracket(xs: &[f64], inv_step: Option<f64>, x: f64) -> (usize, f64) {
     }
     let last = xs.len() - 1;
     if x >= xs[last] {
-        return (last - 1, 1.0);
+        return (last, 0.0);
     }
     match inv_step {
         Some(inv) => {
@@ -50,6 +52,15 @@ fn bracket(xs: &[f64], inv_step: Option<f64>, x: f64) -> (usize, f64) {
             (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
         }
     }
+}
+
+/// Rows of a grid, flat, each row and the grid itself followed by a copy of its last entry.
+fn pad(rows: &[Vec<f64>]) -> Vec<f64> {
+    let mut flat = Vec::with_capacity((rows.len() + 1) * (rows.first().map_or(0, Vec::len) + 1));
+    for row in rows.iter().chain(rows.last()) {
+        flat.extend(row.iter().chain(row.last()));
+    }
+    flat
 }
 
 /// 1 / the common spacing of a grid, if it is evenly spaced.
@@ -82,27 +93,16 @@ impl ThrusterTable {
         GridPoint { index, weight }
     }
 
-    fn interp(grid: &[Vec<f64>], pwm: GridPoint, voltage: GridPoint) -> f64 {
-        let (pi, pt) = (pwm.index, pwm.weight);
+    /// Bilinear interpolation on a padded grid. At weight 0 a point's own value comes back
+    /// exactly (`a + 0·(b − a)` is `a`: the table's values are finite).
+    fn interp(&self, grid: &[f64], pwm: GridPoint, voltage: GridPoint) -> f64 {
+        let stride = self.pwm_us.len() + 1;
         let at_voltage = |vi: usize| {
-            let row = &grid[vi];
-            if pt == 0.0 {
-                row[pi]
-            } else if pt == 1.0 {
-                row[pi + 1]
-            } else {
-                row[pi] + pt * (row[pi + 1] - row[pi])
-            }
+            let row = &grid[vi * stride + pwm.index..][..2];
+            row[0] + pwm.weight * (row[1] - row[0])
         };
-        let (vi, vt) = (voltage.index, voltage.weight);
-        if vt == 0.0 {
-            at_voltage(vi)
-        } else if vt == 1.0 {
-            at_voltage(vi + 1)
-        } else {
-            let a = at_voltage(vi);
-            a + vt * (at_voltage(vi + 1) - a)
-        }
+        let a = at_voltage(voltage.index);
+        a + voltage.weight * (at_voltage(voltage.index + 1) - a)
     }
 
     /// Static thrust (N) at a pulse width and battery voltage.
@@ -117,12 +117,12 @@ impl ThrusterTable {
 
     /// [`Self::thrust`] at points found before.
     pub fn thrust_at(&self, pwm: GridPoint, voltage: GridPoint) -> f64 {
-        Self::interp(&self.thrust_n, pwm, voltage)
+        self.interp(&self.thrust_n, pwm, voltage)
     }
 
     /// [`Self::current`] at points found before.
     pub fn current_at(&self, pwm: GridPoint, voltage: GridPoint) -> f64 {
-        Self::interp(&self.current_a, pwm, voltage)
+        self.interp(&self.current_a, pwm, voltage)
     }
 
     /// Reads a CSV with `#` comment lines and a header naming at least `voltage_V`, `pwm_us`,
@@ -222,8 +222,8 @@ impl ThrusterTable {
             voltage_inv_step: even_inv_step(&voltages),
             voltages,
             pwm_us,
-            thrust_n: thrust,
-            current_a: current,
+            thrust_n: pad(&thrust),
+            current_a: pad(&current),
         })
     }
 }

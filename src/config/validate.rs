@@ -549,7 +549,7 @@ fn build_body(
             }
             mask[(*i, *j)] = 0.0;
         }
-        body.ca_mask = Some(mask);
+        body.set_ca_mask(mask);
     }
     if let Some(cf) = &hy.cross_flow {
         let length = c.positive("hydrodynamics.cross_flow.length_m", cf.length_m)?;

@@ -27,13 +27,16 @@ impl Damping {
         }
     }
 
-    pub fn force(&self, nu_r: &Vector6<f64>, speed_r: f64) -> Vector6<f64> {
+    /// The damping force at ν_r (the fading, if any, by the speed through the water |ν_r,1..3|).
+    pub fn force(&self, nu_r: &Vector6<f64>) -> Vector6<f64> {
         let mut lin = if self.diagonal {
             self.linear.diagonal().component_mul(nu_r)
         } else {
             self.linear * nu_r
         };
         if self.decays {
+            // Only here: a square root an evaluation that most vehicles do not need.
+            let speed_r = nu_r.fixed_rows::<3>(0).norm();
             for i in 0..6 {
                 if self.linear_decay[i] != 0.0 {
                     lin[i] *= (-self.linear_decay[i] * speed_r).exp();

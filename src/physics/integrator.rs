@@ -1,53 +1,66 @@
 //! Fixed-step classical Runge–Kutta (RK4), and its continuous extension: the state anywhere
 //! inside a step from the step's own four stages.
 
-/// A state that RK4 can advance: `advanced` forms `s + h·d`, `combine` forms `Σ wᵢ·dᵢ`
-/// (`(d₁ + 2d₂ + 2d₃ + d₄)/6` for the step itself), `after_step` restores invariants (unit
-/// quaternion).
+/// A state that RK4 can advance. Written in place (`advance_into`), because a simulator's
+/// state is a few hundred bytes: built and returned by value at every stage, it was copied
+/// through `memcpy` a dozen times a step.
 pub trait Integrable: Copy {
     type Derivative: Copy;
-    fn advanced(&self, d: &Self::Derivative, h: f64) -> Self;
-    fn combine(d: [&Self::Derivative; 4], w: [f64; 4]) -> Self::Derivative;
+    /// `out = self + h·Σ wᵢ·dᵢ`: one RK stage (one derivative, weight 1), the step itself
+    /// (RK4's four stages and [`RK4_WEIGHTS`]) or a point inside it ([`dense_weights`]).
+    fn advance_into<const N: usize>(
+        &self,
+        d: [&Self::Derivative; N],
+        w: [f64; N],
+        h: f64,
+        out: &mut Self,
+    );
+    /// Restores invariants after a step (unit quaternion).
     fn after_step(&mut self) {}
 }
 
 /// RK4's weights of its four stages.
 pub const RK4_WEIGHTS: [f64; 4] = [1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0];
 
-/// One RK4 step of length `h`, invariants restored (`after_step`).
+/// One RK4 step of length `h`, invariants restored (`after_step`). `f(s, out)` writes the
+/// derivative at `s` into `out`.
 pub fn rk4_step<S, F>(s: &S, h: f64, f: F) -> S
 where
     S: Integrable,
-    F: FnMut(&S) -> S::Derivative,
+    F: FnMut(&S, &mut S::Derivative),
+    S::Derivative: Default,
 {
-    let mut next = rk4_step_raw(s, h, f);
+    let mut k = [S::Derivative::default(); 4];
+    rk4_stages(s, h, &mut k, f);
+    let mut next = *s;
+    rk4_advance(s, &k, h, &mut next);
     next.after_step();
     next
 }
 
-/// One RK4 step of length `h` without `after_step`: the state as RK4 left it, so that a
-/// caller can look at what renormalising would hide (a quaternion whose norm drifted, or
-/// that became NaN, which renormalising replaces by the identity) before restoring it.
-pub fn rk4_step_raw<S, F>(s: &S, h: f64, f: F) -> S
-where
-    S: Integrable,
-    F: FnMut(&S) -> S::Derivative,
-{
-    let k = rk4_stages(s, h, f);
-    s.advanced(&S::combine([&k[0], &k[1], &k[2], &k[3]], RK4_WEIGHTS), h)
+/// The end of the step whose stages are `k`, without `after_step`: the state as RK4 left it,
+/// so that a caller can look at what renormalising would hide (a quaternion whose norm
+/// drifted, or that became NaN, which renormalising replaces by the identity) before
+/// restoring it.
+pub fn rk4_advance<S: Integrable>(s: &S, k: &[S::Derivative; 4], h: f64, out: &mut S) {
+    s.advance_into([&k[0], &k[1], &k[2], &k[3]], RK4_WEIGHTS, h, out);
 }
 
-/// RK4's four stage derivatives k₁…k₄ of a step of length `h` from `s`.
-pub fn rk4_stages<S, F>(s: &S, h: f64, mut f: F) -> [S::Derivative; 4]
+/// RK4's four stage derivatives k₁…k₄ of a step of length `h` from `s`, into `k`.
+pub fn rk4_stages<S, F>(s: &S, h: f64, k: &mut [S::Derivative; 4], mut f: F)
 where
     S: Integrable,
-    F: FnMut(&S) -> S::Derivative,
+    F: FnMut(&S, &mut S::Derivative),
 {
-    let k1 = f(s);
-    let k2 = f(&s.advanced(&k1, h / 2.0));
-    let k3 = f(&s.advanced(&k2, h / 2.0));
-    let k4 = f(&s.advanced(&k3, h));
-    [k1, k2, k3, k4]
+    let [k1, k2, k3, k4] = k;
+    let mut stage = *s;
+    f(s, k1);
+    s.advance_into([&*k1], [1.0], h / 2.0, &mut stage);
+    f(&stage, k2);
+    s.advance_into([&*k2], [1.0], h / 2.0, &mut stage);
+    f(&stage, k3);
+    s.advance_into([&*k3], [1.0], h, &mut stage);
+    f(&stage, k4);
 }
 
 /// The weights bᵢ(θ) of RK4's continuous extension: the state at `t + θh` is
@@ -80,8 +93,13 @@ impl<S: Integrable> Rk4Step<S> {
     /// The state at `θ·h` into the step (θ in 0..=1), invariants restored.
     pub fn at(&self, theta: f64) -> S {
         let k = &self.k;
-        let d = S::combine([&k[0], &k[1], &k[2], &k[3]], dense_weights(theta));
-        let mut s = self.start.advanced(&d, self.h);
+        let mut s = self.start;
+        self.start.advance_into(
+            [&k[0], &k[1], &k[2], &k[3]],
+            dense_weights(theta),
+            self.h,
+            &mut s,
+        );
         s.after_step();
         s
     }
@@ -98,27 +116,35 @@ mod tests {
 
     impl Integrable for Osc {
         type Derivative = [f64; 2];
-        fn advanced(&self, d: &[f64; 2], h: f64) -> Osc {
-            Osc([self.0[0] + h * d[0], self.0[1] + h * d[1]])
-        }
-        fn combine(d: [&[f64; 2]; 4], w: [f64; 4]) -> [f64; 2] {
-            let mut out = [0.0; 2];
+        fn advance_into<const N: usize>(
+            &self,
+            d: [&[f64; 2]; N],
+            w: [f64; N],
+            h: f64,
+            out: &mut Osc,
+        ) {
+            *out = *self;
             for (dk, wk) in d.iter().zip(w) {
-                out[0] += wk * dk[0];
-                out[1] += wk * dk[1];
+                out.0[0] += h * wk * dk[0];
+                out.0[1] += h * wk * dk[1];
             }
-            out
         }
     }
 
     const OMEGA: f64 = 9.0; // rad/s, about the Otter's pitch mode
     const ZETA: f64 = 0.35;
 
-    fn f(s: &Osc) -> [f64; 2] {
-        [
+    fn f(s: &Osc, out: &mut [f64; 2]) {
+        *out = [
             s.0[1],
             -OMEGA * OMEGA * s.0[0] - 2.0 * ZETA * OMEGA * s.0[1],
-        ]
+        ];
+    }
+
+    fn stages(s: &Osc, h: f64) -> [[f64; 2]; 4] {
+        let mut k = [[0.0; 2]; 4];
+        rk4_stages(s, h, &mut k, f);
+        k
     }
 
     fn exact(t: f64) -> f64 {
@@ -135,7 +161,7 @@ mod tests {
         let step = Rk4Step {
             start: s,
             h,
-            k: rk4_stages(&s, h, f),
+            k: stages(&s, h),
         };
         assert_eq!(step.at(0.0), s);
         let end = rk4_step(&s, h, f);
@@ -162,7 +188,7 @@ mod tests {
                 let step = Rk4Step {
                     start: s,
                     h,
-                    k: rk4_stages(&s, h, f),
+                    k: stages(&s, h),
                 };
                 for theta in [0.2, 0.4, 0.5, 0.6, 0.8] {
                     worst = worst.max((step.at(theta).0[0] - exact(t + theta * h)).abs());

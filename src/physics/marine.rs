@@ -7,7 +7,8 @@
 //! kinematics `ṗ = R(q)·ν₁`, `q̇ = ½·q ⊗ [0, ν₂]`.
 
 use super::fossen::{
-    coriolis_force, coriolis_matrix, restoring_weight_buoyancy, symmetrize, wrench_at,
+    coriolis_force, masked_coriolis_force, restoring_weight_buoyancy, symmetrize, wrench_at,
+    CoriolisMask,
 };
 use super::hydrodynamics::{CrossFlowDrag, Damping, HullLiftDrag};
 use super::wind_load::WindLoad;
@@ -81,8 +82,9 @@ pub struct MarineBody {
     /// Their sum: C(M)·ν is linear in M, so C_RB·ν + C_A·ν is one C(M_RB + M_A)·ν when no
     /// mask drops terms of C_A (one 6×6 product an evaluation instead of two).
     m_sym: Matrix6<f64>,
-    /// Multiplies C_A(ν_r) entry by entry (0 where a model drops a term), if any.
-    pub ca_mask: Option<Matrix6<f64>>,
+    /// Multiplies C_A(ν_r) entry by entry (0 where a model drops a term), if any: set
+    /// through [`Self::set_ca_mask`], which keeps it in the blocks the force is computed from.
+    ca_mask: Option<(Matrix6<f64>, CoriolisMask)>,
     pub damping: Damping,
     pub cross_flow: Option<CrossFlowDrag>,
     pub hull_lift_drag: Option<HullLiftDrag>,
@@ -159,6 +161,17 @@ impl MarineBody {
         })
     }
 
+    /// The mask on C_A(ν_r), if any.
+    pub fn ca_mask(&self) -> Option<&Matrix6<f64>> {
+        self.ca_mask.as_ref().map(|(m, _)| m)
+    }
+
+    /// Multiplies C_A(ν_r) by `mask` entry by entry (0 drops a term, as Fossen's models do
+    /// for some).
+    pub fn set_ca_mask(&mut self, mask: Matrix6<f64>) {
+        self.ca_mask = Some((mask, CoriolisMask::new(&mask)));
+    }
+
     /// The seafloor contact points.
     pub fn contact(&self) -> &SeafloorContact {
         &self.contact
@@ -221,7 +234,8 @@ impl MarineBody {
         match &self.restoring {
             Restoring::Submerged { .. } => {
                 // Below the local surface: a wave crest covers a body the trough uncovers.
-                let z_cb = s.position_ned.z + (r * self.r_b).z + env.surface_elevation;
+                let z_cb =
+                    s.position_ned.z + r.row(2).dot(&self.r_b.transpose()) + env.surface_elevation;
                 let frac = self.submerged_fraction(z_cb);
                 let f = restoring_weight_buoyancy(
                     r,
@@ -265,7 +279,7 @@ impl MarineBody {
                     0.0,
                 );
                 let mut f = -(g_matrix * eta);
-                let down_body = r.transpose() * Vector3::z();
+                let down_body = r.row(2).transpose();
                 if *heave == HeaveForce::Vertical {
                     let heave_force = f[2];
                     f[0] += down_body.x * heave_force;
@@ -322,16 +336,15 @@ impl MarineBody {
         env: &Environment,
     ) -> MarineEval {
         let Flow { r, v_c, nu_r } = *flow;
-        let speed_r = nu_r.fixed_rows::<3>(0).norm();
 
         let coriolis = match &self.ca_mask {
             None => coriolis_force(&self.m_sym, &nu_r),
-            Some(mask) => {
+            Some((_, mask)) => {
                 coriolis_force(&self.m_rb_sym, &nu_r)
-                    + coriolis_matrix(&self.m_a_sym, &nu_r).component_mul(mask) * nu_r
+                    + masked_coriolis_force(&self.m_a_sym, mask, &nu_r)
             }
         };
-        let mut rhs = tau - coriolis + self.damping.force(&nu_r, speed_r);
+        let mut rhs = tau - coriolis + self.damping.force(&nu_r);
         if let Some(cf) = &self.cross_flow {
             rhs += cf.force(&nu_r, env.water_density);
         }

@@ -64,6 +64,12 @@ pub struct BodyDerivative {
     pub rates_body: Vector3<f64>,
 }
 
+impl Default for BodyDerivative {
+    fn default() -> Self {
+        Self::zero()
+    }
+}
+
 impl BodyDerivative {
     pub fn zero() -> Self {
         Self {
@@ -83,27 +89,26 @@ impl BodyDerivative {
 }
 
 impl BodyState {
-    /// `self + h·d` (one RK stage).
-    pub fn advanced(&self, d: &BodyDerivative, h: f64) -> BodyState {
-        BodyState {
-            position_ned: self.position_ned + d.position_ned * h,
-            attitude: self.attitude + d.attitude * h,
-            velocity_body: self.velocity_body + d.velocity_body * h,
-            rates_body: self.rates_body + d.rates_body * h,
-        }
-    }
-}
-
-impl BodyDerivative {
-    /// `Σ wᵢ·dᵢ` for the RK4 combination.
-    pub fn weighted(ds: [&BodyDerivative; 4], w: [f64; 4]) -> BodyDerivative {
-        let mut out = BodyDerivative::zero();
+    /// `out = self + h·Σ wᵢ·dᵢ` ([`crate::physics::integrator::Integrable::advance_into`]).
+    pub fn advance_into<const N: usize>(
+        &self,
+        ds: [&BodyDerivative; N],
+        w: [f64; N],
+        h: f64,
+        out: &mut BodyState,
+    ) {
+        // Σ wᵢ·dᵢ first, then one addition to the state: a position of kilometres takes the
+        // step's increment once, not four rounded parts of it.
+        let mut sum = BodyDerivative::zero();
         for (d, wi) in ds.iter().zip(w) {
-            out.position_ned += d.position_ned * wi;
-            out.attitude += d.attitude * wi;
-            out.velocity_body += d.velocity_body * wi;
-            out.rates_body += d.rates_body * wi;
+            sum.position_ned += d.position_ned * wi;
+            sum.attitude += d.attitude * wi;
+            sum.velocity_body += d.velocity_body * wi;
+            sum.rates_body += d.rates_body * wi;
         }
-        out
+        out.position_ned = self.position_ned + sum.position_ned * h;
+        out.attitude = self.attitude + sum.attitude * h;
+        out.velocity_body = self.velocity_body + sum.velocity_body * h;
+        out.rates_body = self.rates_body + sum.rates_body * h;
     }
 }
