@@ -98,7 +98,7 @@ pub struct StepThrust {
 const HALF: usize = MAX_ACTUATORS / 2;
 
 // `StepThrust::members` has a bit per actuator.
-const _: () = assert!(MAX_ACTUATORS <= 32 && MAX_ACTUATORS % 2 == 0);
+const _: () = assert!(MAX_ACTUATORS <= 32 && MAX_ACTUATORS.is_multiple_of(2));
 
 impl StepThrust {
     /// True where every member is fully under water (or the craft cannot breach: a surface
