@@ -180,21 +180,20 @@ impl Integrable for SimState {
         h: f64,
         out: &mut SimState,
     ) {
-        // As the body's: the weighted sum first, then one addition.
-        let (mut actuators, mut joints) = ([0.0; MAX_ACTUATORS], [0.0; MAX_JOINTS]);
-        for (dk, wk) in d.iter().zip(w) {
-            for (a, da) in actuators.iter_mut().zip(dk.actuators.iter()) {
-                *a += wk * da;
+        // As the body's: the weighted sum first, then one addition, one element at a time
+        // (no arrays of sums to clear and walk again).
+        let weighted = |x: f64, part: &dyn Fn(&SimDerivative) -> f64| {
+            let mut sum = 0.0;
+            for (dk, wk) in d.iter().zip(w) {
+                sum += wk * part(dk);
             }
-            for (j, dj) in joints.iter_mut().zip(dk.joints.iter()) {
-                *j += wk * dj;
-            }
+            x + sum * h
+        };
+        for i in 0..MAX_ACTUATORS {
+            out.actuators[i] = weighted(self.actuators[i], &|dk| dk.actuators[i]);
         }
-        for ((o, x), a) in out.actuators.iter_mut().zip(&self.actuators).zip(actuators) {
-            *o = x + a * h;
-        }
-        for ((o, x), j) in out.joints.iter_mut().zip(&self.joints).zip(joints) {
-            *o = x + j * h;
+        for i in 0..MAX_JOINTS {
+            out.joints[i] = weighted(self.joints[i], &|dk| dk.joints[i]);
         }
         self.body
             .advance_into(d.map(|dk| &dk.body), w, h, &mut out.body);
