@@ -72,6 +72,7 @@ pub fn ardupilot_packets(data: &[u8]) -> ArduPilotOutcome {
         // (None inside: a reply a `link:drop` fault withheld; there are none here.)
         if let Some((Some(reply), _)) = link.handle(datagram, from, &mut sim) {
             out.replies += 1;
+            let reply = String::from_utf8_lossy(reply);
             assert!(
                 !reply.contains("NaN") && !reply.contains("inf"),
                 "a reply that is not finite: {reply}"

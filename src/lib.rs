@@ -9,6 +9,7 @@ pub mod bench;
 pub mod blow_up;
 pub mod cli;
 pub mod config;
+pub mod decimal;
 pub mod faults;
 #[doc(hidden)]
 pub mod fuzz_harness;

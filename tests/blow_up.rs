@@ -198,7 +198,7 @@ fn the_ardupilot_link_keeps_answering_with_the_last_finite_state() {
         let packet = encode_servo_packet(100, frame, &[1900]);
         sim.external_wrench[3] = if frame > 2 { 0.01 } else { 0.0 };
         let (reply, _) = link.handle(&packet, from, &mut sim).unwrap();
-        let reply = reply.expect("no fault withholds a reply here");
+        let reply = std::str::from_utf8(reply.expect("no fault withholds a reply here")).unwrap();
         assert!(
             !reply.contains("NaN") && !reply.contains("inf"),
             "frame {frame}: {reply}"

@@ -462,7 +462,7 @@ fn ardupilot(faults: &[&str], seed: u64, frames: u32) -> (Vec<String>, u64, Simu
             let packet = encode_servo_packet(400, frame, &pwm);
             let (reply, _) = link.handle(&packet, from, &mut sim).unwrap();
             if let Some(r) = reply {
-                replies.push(r.to_string());
+                replies.push(String::from_utf8_lossy(r).into_owned());
                 break;
             }
             assert!(packets < 10 * u64::from(frames), "never answered");

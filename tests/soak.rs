@@ -293,7 +293,7 @@ fn the_ardupilot_lockstep_allocates_nothing() {
             .handle(p, from, &mut sim)
             .unwrap()
             .0
-            .map_or(0, str::len);
+            .map_or(0, <[u8]>::len);
     }
     let during = allocations() - before;
     assert!(bytes > 0);

@@ -12,9 +12,10 @@
 
 use super::channels::{apply_pwm, PwmMapKind, PwmRangeCheck};
 use super::ranging::downward_range;
+use crate::decimal::{push_fixed, push_micros};
 use crate::faults::LinkImpairment;
 use crate::sim::{Kinematics, Simulation};
-use std::fmt::Write as _;
+use nalgebra::Vector3;
 use std::io;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -111,42 +112,37 @@ pub fn encode_servo_packet(frame_rate: u16, frame_count: u32, pwm: &[u16]) -> Ve
 
 /// Writes the state reply, framed `"\n{...}\n"`, compact: no space after a colon (ArduPilot
 /// finds keys by substring and reads arrays with sscanf), no key whose name contains another's.
-pub fn format_state(out: &mut String, k: &Kinematics, range_m: Option<f64>) {
+/// The numbers are what `{:.6}` (`{:.9}` for the quaternion) writes, by [`push_fixed`]: the
+/// general formatter took 10k instructions a frame, as much as the physics step.
+pub fn format_state(out: &mut Vec<u8>, k: &Kinematics, range_m: Option<f64>) {
     out.clear();
     let q = k.attitude.quaternion();
-    let (g, a, p, v) = (
-        &k.rates_body,
-        &k.specific_force_body,
-        &k.position_ned,
-        &k.velocity_ned,
-    );
-    let _ = write!(
-        out,
-        "\n{{\"timestamp\":{}.{:06},\"imu\":{{\"gyro\":[{:.6},{:.6},{:.6}],\"accel_body\":[{:.6},{:.6},{:.6}]}},\
-         \"position\":[{:.6},{:.6},{:.6}],\"velocity\":[{:.6},{:.6},{:.6}],\"quaternion\":[{:.9},{:.9},{:.9},{:.9}]",
-        k.time_us / 1_000_000,
-        k.time_us % 1_000_000,
-        g.x,
-        g.y,
-        g.z,
-        a.x,
-        a.y,
-        a.z,
-        p.x,
-        p.y,
-        p.z,
-        v.x,
-        v.y,
-        v.z,
-        q.w,
-        q.i,
-        q.j,
-        q.k
-    );
-    if let Some(r) = range_m {
-        let _ = write!(out, ",\"rng_1\":{r:.3}");
+    let vector = |out: &mut Vec<u8>, key: &[u8], v: &Vector3<f64>| {
+        out.extend_from_slice(key);
+        for (i, x) in v.iter().enumerate() {
+            out.push(if i == 0 { b'[' } else { b',' });
+            push_fixed::<6>(out, *x);
+        }
+        out.push(b']');
+    };
+    out.extend_from_slice(b"\n{\"timestamp\":");
+    push_micros(out, k.time_us);
+    vector(out, b",\"imu\":{\"gyro\":", &k.rates_body);
+    vector(out, b",\"accel_body\":", &k.specific_force_body);
+    out.push(b'}');
+    vector(out, b",\"position\":", &k.position_ned);
+    vector(out, b",\"velocity\":", &k.velocity_ned);
+    out.extend_from_slice(b",\"quaternion\":");
+    for (i, x) in [q.w, q.i, q.j, q.k].into_iter().enumerate() {
+        out.push(if i == 0 { b'[' } else { b',' });
+        push_fixed::<9>(out, x);
     }
-    out.push_str("}\n");
+    out.push(b']');
+    if let Some(r) = range_m {
+        out.extend_from_slice(b",\"rng_1\":");
+        push_fixed::<3>(out, r);
+    }
+    out.extend_from_slice(b"}\n");
 }
 
 /// What one packet was, for the lockstep bookkeeping.
@@ -186,7 +182,7 @@ pub struct ArduPilotLink {
     base_count: u32,
     base_time_us: u64,
     rate: u16,
-    reply: String,
+    reply: Vec<u8>,
     max_range_m: f64,
     pub stats: LinkStats,
     range_check: PwmRangeCheck,
@@ -209,7 +205,7 @@ impl ArduPilotLink {
             base_count: 0,
             base_time_us: 0,
             rate: 0,
-            reply: String::with_capacity(512),
+            reply: Vec::with_capacity(512),
             max_range_m: 50.0,
             stats: LinkStats::default(),
             range_check: PwmRangeCheck::default(),
@@ -232,7 +228,7 @@ impl ArduPilotLink {
         datagram: &[u8],
         from: SocketAddr,
         sim: &mut Simulation,
-    ) -> Option<(Option<&str>, FrameKind)> {
+    ) -> Option<(Option<&[u8]>, FrameKind)> {
         let packet = match parse_servo_packet(datagram) {
             Ok(p) => p,
             Err(e) => {
@@ -305,7 +301,7 @@ impl ArduPilotLink {
         Some((self.reply_unless_dropped(sim), kind))
     }
 
-    fn reply_unless_dropped(&mut self, sim: &Simulation) -> Option<&str> {
+    fn reply_unless_dropped(&mut self, sim: &Simulation) -> Option<&[u8]> {
         if self.impairment.drop_now(sim.faults()) {
             self.stats.dropped += 1;
             None
@@ -374,7 +370,7 @@ impl ArduPilotServer {
         match self.link.handle(datagram, from, sim) {
             Some((reply, kind)) => {
                 if let Some(reply) = reply {
-                    match self.socket.send_to(reply.as_bytes(), from) {
+                    match self.socket.send_to(reply, from) {
                         Ok(_) => {}
                         Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => {}
                         Err(e) => return Err(e),
@@ -435,5 +431,75 @@ impl ArduPilotThread {
 impl Drop for ArduPilotThread {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Euler;
+    use nalgebra::{Quaternion, UnitQuaternion};
+
+    /// The reply as `write!` with `{:.6}` and `{:.9}` wrote it before [`push_fixed`].
+    fn formatted(k: &Kinematics, range_m: Option<f64>) -> String {
+        let q = k.attitude.quaternion();
+        let (g, a, p, v) = (
+            &k.rates_body,
+            &k.specific_force_body,
+            &k.position_ned,
+            &k.velocity_ned,
+        );
+        let mut out = format!(
+            "\n{{\"timestamp\":{}.{:06},\"imu\":{{\"gyro\":[{:.6},{:.6},{:.6}],\"accel_body\":[{:.6},{:.6},{:.6}]}},\
+             \"position\":[{:.6},{:.6},{:.6}],\"velocity\":[{:.6},{:.6},{:.6}],\"quaternion\":[{:.9},{:.9},{:.9},{:.9}]",
+            k.time_us / 1_000_000,
+            k.time_us % 1_000_000,
+            g.x, g.y, g.z, a.x, a.y, a.z, p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k
+        );
+        if let Some(r) = range_m {
+            out += &format!(",\"rng_1\":{r:.3}");
+        }
+        out + "}\n"
+    }
+
+    #[test]
+    fn the_reply_is_what_the_formatter_wrote() {
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let sign = if x & 1 == 0 { 1.0 } else { -1.0 };
+            sign * (x >> 11) as f64 / (1u64 << 53) as f64 * 10f64.powi((x % 9) as i32 - 4)
+        };
+        let mut out = Vec::new();
+        for n in 0..20_000u64 {
+            let mut v = || Vector3::new(next(), next(), next());
+            let (g, a, p, vel) = (v(), v(), v(), v());
+            let q = Quaternion::new(next(), next(), next(), next());
+            let k = Kinematics {
+                time_us: n * 833 + n * n,
+                position_ned: p,
+                attitude: UnitQuaternion::from_quaternion(q),
+                euler: Euler {
+                    roll: 0.0,
+                    pitch: 0.0,
+                    yaw: 0.0,
+                },
+                velocity_ned: vel,
+                velocity_body: vel,
+                rates_body: g,
+                acceleration_body: a,
+                specific_force_body: if n == 7 {
+                    Vector3::new(-0.0, f64::NAN, 0.0)
+                } else {
+                    a
+                },
+                submerged_fraction: 1.0,
+            };
+            let range = (n % 3 == 0).then(|| next().abs() * 100.0);
+            format_state(&mut out, &k, range);
+            assert_eq!(std::str::from_utf8(&out).unwrap(), formatted(&k, range));
+        }
     }
 }
