@@ -49,7 +49,8 @@ pub fn coriolis_force(m_sym: &Matrix6<f64>, nu: &Vector6<f64>) -> Vector6<f64> {
     Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
 }
 
-/// The matrix `C(ν)` itself (needed where a model zeroes some of its entries).
+/// The matrix `C(ν)` itself, for what needs its entries (the masked force is computed without
+/// it: [`masked_coriolis_force`]).
 pub fn coriolis_matrix(m_sym: &Matrix6<f64>, nu: &Vector6<f64>) -> Matrix6<f64> {
     let (p1, p2) = momenta(m_sym, nu);
     let mut c = Matrix6::zeros();
