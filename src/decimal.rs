@@ -22,13 +22,15 @@ pub fn push_fixed<const DECIMALS: usize>(out: &mut Vec<u8>, x: f64) {
         let _ = write!(out, "{x:.decimals$}");
         return;
     }
-    let whole = m as u64;
+    // Through i64, not u64: m < 4e15 < 2⁵³ fits either, and x86-64 converts between f64 and
+    // i64 in one instruction, between f64 and u64 in a dozen (this was an eighth of a number).
+    let whole = m as i64;
     let frac = m - whole as f64;
     if (frac - 0.5).abs() <= 4.0 * f64::EPSILON * m.max(1.0) {
         let _ = write!(out, "{x:.decimals$}");
         return;
     }
-    let n = if frac > 0.5 { whole + 1 } else { whole };
+    let n = (if frac > 0.5 { whole + 1 } else { whole }) as u64;
     push_scaled::<DECIMALS>(out, n, x.is_sign_negative());
 }
 

@@ -190,6 +190,12 @@ fn a_deflection_only_fin_is_remus100s_lift_from_the_deflection_alone() {
     let q = 0.5 * rho * (2.0f64 * 2.0 + 0.3 * 0.3) * 0.02;
     let y = -q * 0.5 * delta;
     assert!((f.alpha - delta).abs() < 1e-12, "α = δ");
+    let turned = fin.forces(delta + std::f64::consts::TAU, &v, &Vector3::zeros(), rho);
+    assert!(
+        (turned.alpha - delta).abs() < 1e-12,
+        "α is δ wrapped: {}",
+        turned.alpha
+    );
     assert!((f.wrench[1] - y).abs() < 1e-9, "Y {} vs {y}", f.wrench[1]);
     assert!((f.wrench[0] + q * 0.5 * delta * delta).abs() < 1e-9, "X");
     assert!(f.wrench[2].abs() < 1e-12, "no force along the hinge");

@@ -82,15 +82,27 @@ impl Fin {
             };
         }
         // The water comes at the surface from the direction it moves in; in the
-        // deflection-only model, always along the chord at rest.
-        let towards_flow = match self.incidence {
-            Incidence::LocalFlow => v_plane / speed_sq.sqrt(),
-            Incidence::DeflectionOnly => *self.chord.as_ref(),
+        // deflection-only model, always along the chord at rest, so that the angle between
+        // the two is the deflection itself (wrapped, as the arctangent would give it): no
+        // sine, cosine and arctangent at every stage.
+        let (towards_flow, alpha) = match self.incidence {
+            Incidence::LocalFlow => {
+                let towards_flow = v_plane / speed_sq.sqrt();
+                let chord = self.chord_at(delta);
+                let alpha = s
+                    .dot(&towards_flow.cross(&chord))
+                    .atan2(towards_flow.dot(&chord));
+                (towards_flow, alpha)
+            }
+            Incidence::DeflectionOnly => {
+                let alpha = if delta.abs() <= std::f64::consts::PI {
+                    delta
+                } else {
+                    delta.sin().atan2(delta.cos())
+                };
+                (*self.chord.as_ref(), alpha)
+            }
         };
-        let chord = self.chord_at(delta);
-        let alpha = s
-            .dot(&towards_flow.cross(&chord))
-            .atan2(towards_flow.dot(&chord));
         let (cl, cd, cm) = self.coefficients.at(alpha);
         let q = 0.5 * rho * speed_sq * self.area;
         let lift_dir = s.cross(&towards_flow);
