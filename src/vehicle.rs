@@ -400,9 +400,8 @@ impl Vehicle {
         let can_breach = matches!(body.restoring, Restoring::Submerged { .. });
         // Only the actuators not summed already, one bit at a time (a ROV's thrusters are all
         // in the step's matrix: nothing is left to visit).
-        let all = 1u32
-            .checked_shl(self.actuators.len() as u32)
-            .map_or(u32::MAX, |b| b - 1);
+        let n = self.actuators.len().min(MAX_ACTUATORS) as u32;
+        let all = 1u32.checked_shl(n).map_or(u32::MAX, |b| b - 1);
         let mut rest = all & !summed;
         while rest != 0 {
             let i = rest.trailing_zeros() as usize;

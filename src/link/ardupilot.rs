@@ -15,7 +15,6 @@ use super::ranging::downward_range;
 use crate::decimal::{push_fixed, push_micros};
 use crate::faults::LinkImpairment;
 use crate::sim::{Kinematics, Simulation};
-use nalgebra::Vector3;
 use std::io;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -117,32 +116,29 @@ pub fn encode_servo_packet(frame_rate: u16, frame_count: u32, pwm: &[u16]) -> Ve
 pub fn format_state(out: &mut Vec<u8>, k: &Kinematics, range_m: Option<f64>) {
     out.clear();
     let q = k.attitude.quaternion();
-    let vector = |out: &mut Vec<u8>, key: &[u8], v: &Vector3<f64>| {
-        out.extend_from_slice(key);
-        for (i, x) in v.iter().enumerate() {
-            out.push(if i == 0 { b'[' } else { b',' });
-            push_fixed::<6>(out, *x);
-        }
-        out.push(b']');
-    };
     out.extend_from_slice(b"\n{\"timestamp\":");
     push_micros(out, k.time_us);
-    vector(out, b",\"imu\":{\"gyro\":", &k.rates_body);
-    vector(out, b",\"accel_body\":", &k.specific_force_body);
+    push_array::<6>(out, b",\"imu\":{\"gyro\":", k.rates_body.as_slice());
+    push_array::<6>(out, b",\"accel_body\":", k.specific_force_body.as_slice());
     out.push(b'}');
-    vector(out, b",\"position\":", &k.position_ned);
-    vector(out, b",\"velocity\":", &k.velocity_ned);
-    out.extend_from_slice(b",\"quaternion\":");
-    for (i, x) in [q.w, q.i, q.j, q.k].into_iter().enumerate() {
-        out.push(if i == 0 { b'[' } else { b',' });
-        push_fixed::<9>(out, x);
-    }
-    out.push(b']');
+    push_array::<6>(out, b",\"position\":", k.position_ned.as_slice());
+    push_array::<6>(out, b",\"velocity\":", k.velocity_ned.as_slice());
+    push_array::<9>(out, b",\"quaternion\":", &[q.w, q.i, q.j, q.k]);
     if let Some(r) = range_m {
         out.extend_from_slice(b",\"rng_1\":");
         push_fixed::<3>(out, r);
     }
     out.extend_from_slice(b"}\n");
+}
+
+/// `key` and then `[x0,x1,…]` with `DECIMALS` decimals each.
+fn push_array<const DECIMALS: usize>(out: &mut Vec<u8>, key: &[u8], xs: &[f64]) {
+    out.extend_from_slice(key);
+    for (i, x) in xs.iter().enumerate() {
+        out.push(if i == 0 { b'[' } else { b',' });
+        push_fixed::<DECIMALS>(out, *x);
+    }
+    out.push(b']');
 }
 
 /// What one packet was, for the lockstep bookkeeping.
@@ -438,7 +434,7 @@ impl Drop for ArduPilotThread {
 mod tests {
     use super::*;
     use crate::math::Euler;
-    use nalgebra::{Quaternion, UnitQuaternion};
+    use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
     /// The reply as `write!` with `{:.6}` and `{:.9}` wrote it before [`push_fixed`].
     fn formatted(k: &Kinematics, range_m: Option<f64>) -> String {
