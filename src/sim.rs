@@ -65,7 +65,7 @@ pub struct Simulation {
     /// The last step's RK4 stages, written in place at every step (its start only when steps
     /// are kept: [`Simulation::keep_steps`]), and when kept the step's start (µs): `simulate`'s
     /// rows between steps come from them.
-    step: Rk4Step<SimState>,
+    stages: Rk4Step<SimState>,
     last_step_from_us: Option<u64>,
     keep_steps: bool,
 }
@@ -87,7 +87,7 @@ impl Simulation {
             charge_used_ah: 0.0,
             faults: FaultPlan::default(),
             blow_up: None,
-            step: Rk4Step {
+            stages: Rk4Step {
                 start: state,
                 h: 0.0,
                 k: [SimDerivative::default(); 4],
@@ -264,11 +264,11 @@ impl Simulation {
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         let thrust = vehicle.step_thrust(&drive);
-        rk4_stages(&self.state, h, &mut self.step.k, |s, out| {
+        rk4_stages(&self.state, h, &mut self.stages.k, |s, out| {
             vehicle.derivative_into(s, &drive, external, Some(&thrust), out);
         });
         let mut next = self.state;
-        rk4_advance(&self.state, &self.step.k, h, &mut next);
+        rk4_advance(&self.state, &self.stages.k, h, &mut next);
         self.vehicle.settle_wheels(&mut next);
         // Before renormalising, which would turn a NaN quaternion into the identity.
         if let Some(finding) = check_state(&next) {
@@ -287,8 +287,8 @@ impl Simulation {
         }
         next.after_step();
         if self.keep_steps {
-            self.step.start = self.state;
-            self.step.h = h;
+            self.stages.start = self.state;
+            self.stages.h = h;
             self.last_step_from_us = Some(t_us);
         }
         self.state = next;
@@ -308,7 +308,7 @@ impl Simulation {
     /// RK4's continuous extension of that step's own stages (third order; exact at the step's
     /// end); `None` outside it, or when steps are not kept ([`Simulation::keep_steps`]).
     pub fn state_at(&self, t_us: u64) -> Option<SimState> {
-        let (from_us, step) = (self.last_step_from_us?, &self.step);
+        let (from_us, step) = (self.last_step_from_us?, &self.stages);
         if t_us <= from_us || t_us > self.time_us {
             return None;
         }
