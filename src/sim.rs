@@ -297,8 +297,9 @@ impl Simulation {
         true
     }
 
-    /// From now on, keep each step's RK4 stages (the stages are kept anyway: this copies the step's start, about 300 bytes), so that
-    /// [`Simulation::state_at`] can give the state anywhere inside the last step.
+    /// From now on, keep each step's start beside its RK4 stages (which are kept anyway:
+    /// about 300 bytes copied a step), so that [`Simulation::state_at`] can give the state
+    /// anywhere inside the last step.
     pub fn keep_steps(&mut self) {
         self.keep_steps = true;
     }
