@@ -62,12 +62,10 @@ pub struct Simulation {
     /// Set when a step produced a state that is not finite or is exploding: the simulation
     /// then holds its last sane state and refuses to step until it is reset.
     blow_up: Option<Box<BlowUp>>,
-    /// The last step's RK4 stages, written in place at every step (its start only when steps
-    /// are kept: [`Simulation::keep_steps`]), and when kept the step's start (µs): `simulate`'s
-    /// rows between steps come from them.
+    /// The last step: its start, its RK4 stages (written in place at every step) and when
+    /// it began (µs). `simulate`'s rows between steps come from them ([`Simulation::state_at`]).
     stages: Rk4Step<SimState>,
     last_step_from_us: Option<u64>,
-    keep_steps: bool,
 }
 
 impl Simulation {
@@ -93,7 +91,6 @@ impl Simulation {
                 k: [SimDerivative::default(); 4],
             },
             last_step_from_us: None,
-            keep_steps: false,
         };
         sim.settle_instant_actuators();
         sim
@@ -267,11 +264,16 @@ impl Simulation {
         rk4_stages(&self.state, h, &mut self.stages.k, |s, out| {
             vehicle.derivative_into(s, &drive, external, Some(&thrust), out);
         });
-        let mut next = self.state;
-        rk4_advance(&self.state, &self.stages.k, h, &mut next);
-        self.vehicle.settle_wheels(&mut next);
+        // The step's start is kept beside its stages (for `state_at`, and to fall back on
+        // if the step blows up), and the step's end written over the state: one copy of
+        // the state a step.
+        self.stages.start = self.state;
+        self.stages.h = h;
+        rk4_advance(&self.stages.start, &self.stages.k, h, &mut self.state);
+        self.vehicle.settle_wheels(&mut self.state);
         // Before renormalising, which would turn a NaN quaternion into the identity.
-        if let Some(finding) = check_state(&next) {
+        if let Some(finding) = check_state(&self.state) {
+            self.state = self.stages.start;
             self.blow_up = Some(Box::new(BlowUp::new(
                 &self.vehicle,
                 &self.commands,
@@ -285,29 +287,17 @@ impl Simulation {
             self.last_step_from_us = None;
             return false;
         }
-        next.after_step();
-        if self.keep_steps {
-            self.stages.start = self.state;
-            self.stages.h = h;
-            self.last_step_from_us = Some(t_us);
-        }
-        self.state = next;
+        self.state.after_step();
+        self.last_step_from_us = Some(t_us);
         self.charge_used_ah += drive.current * h / 3600.0;
         self.steps += 1;
         true
     }
 
-    /// From now on, keep each step's start beside its RK4 stages (which are kept anyway:
-    /// about 300 bytes copied a step), so that [`Simulation::state_at`] can give the state
-    /// anywhere inside the last step.
-    pub fn keep_steps(&mut self) {
-        self.keep_steps = true;
-    }
-
     /// The state at `t_us` inside the last step (its start excluded, its end included; of an
     /// `advance` in several sub-steps, the last sub-step), from
     /// RK4's continuous extension of that step's own stages (third order; exact at the step's
-    /// end); `None` outside it, or when steps are not kept ([`Simulation::keep_steps`]).
+    /// end); `None` outside it.
     pub fn state_at(&self, t_us: u64) -> Option<SimState> {
         let (from_us, step) = (self.last_step_from_us?, &self.stages);
         if t_us <= from_us || t_us > self.time_us {

@@ -30,7 +30,6 @@ fn drive(
     mut set: impl FnMut(f64, &mut Simulation),
     mut sample: impl FnMut(u64, &SimState),
 ) {
-    sim.keep_steps();
     let dt_us = sim.dt_us;
     let edges_us: Vec<u64> = edges.iter().map(|t| (t * 1e6).round() as u64).collect();
     let mut next_sample = 0;

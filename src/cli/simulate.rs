@@ -308,9 +308,6 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     // Rows at the multiples of --every, exactly: at a step's end from the simulation, inside
     // a step from its RK4 stages.
     let row_us = every_us;
-    if args.out.is_some() {
-        sim.keep_steps();
-    }
 
     let mut writer = match &args.out {
         Some(path) => {
