@@ -194,9 +194,9 @@ fn a_frame_count_jump_of_years_is_not_simulated() {
 }
 
 /// Regression (a hang, found by reading the loader while the vehicle-file fuzzer ran, which
-/// had not reached it in its 130 000 inputs): `strips` of the cross-flow drag is summed at
-/// every evaluation, and `strips = 100000000` on the Otter made 10 ms of simulation take over
-/// 20 s. Now refused, with the key.
+/// had not reached it in its 130 000 inputs): `strips` of the cross-flow drag was summed strip
+/// by strip at every evaluation then, and `strips = 100000000` on the Otter made 10 ms of
+/// simulation take over 20 s. Now refused, with the key.
 #[test]
 fn a_cross_flow_integral_of_a_hundred_million_strips_is_refused() {
     let data = std::fs::read(

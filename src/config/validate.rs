@@ -558,13 +558,14 @@ fn build_body(
         if cf.strips == 0 {
             return Err(c.invalid("hydrodynamics.cross_flow.strips", "must be at least 1"));
         }
-        // Every strip is summed at every evaluation (four per step): a hundred million of
-        // them made one step take seconds. Past a thousand the integral does not change.
+        // Past a thousand the integral does not change (a hundred million strips, summed
+        // one by one as they were then, once made a step take seconds; the sum is in closed
+        // form now, exact in f64 to far more strips than this).
         if cf.strips > MAX_CROSS_FLOW_STRIPS {
             return Err(c.invalid(
                 "hydrodynamics.cross_flow.strips",
                 format!(
-                    "{} strips: at most {MAX_CROSS_FLOW_STRIPS} (each is summed four times a step; 20 are plenty)",
+                    "{} strips: at most {MAX_CROSS_FLOW_STRIPS} (20 are plenty)",
                     cf.strips
                 ),
             ));

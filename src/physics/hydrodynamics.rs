@@ -103,33 +103,102 @@ pub enum StripRule {
 impl CrossFlowDrag {
     pub fn force(&self, nu_r: &Vector6<f64>, rho: f64) -> Vector6<f64> {
         let (v_r, r) = (nu_r[1], nu_r[5]);
-        let n = self.strips.max(1);
-        let dx = self.length / n as f64;
+        let n = self.strips.max(1) as f64;
+        let dx = self.length / n;
         let x0 = -self.length / 2.0;
-        // |v_r + x·r|·(v_r + x·r) at a node; the constant ½ρT·C_d and the strip widths are
-        // taken out of the sum (this runs at every evaluation: a tight loop of the interior
-        // nodes, each a full strip wide, and the two ends with their own width).
-        let cross = |x: f64| {
-            let vl = v_r + x * r;
-            vl.abs() * vl
+        // The local cross-flow g = v_r + x·r at the nodes x_i = x0 + i·dx is affine in i, so
+        // |g|·g keeps its sign on each side of g's root, and there Σ|g|g and Σ x·|g|g are
+        // polynomials in the number of nodes: two closed forms instead of a loop over the
+        // nodes at every evaluation (four a step, for each hull). The constant ½ρT·C_d is
+        // taken out.
+        let nodes = Nodes {
+            a: v_r + x0 * r,
+            b: dx * r,
+            x0,
+            dx,
         };
-        let (mut y, mut nm) = (0.0, 0.0);
-        for i in 1..n {
-            let x = x0 + i as f64 * dx;
-            let c = cross(x);
-            y += c;
-            nm += x * c;
+        let split = nodes.sign_change(n);
+        let (mut y, mut nm) = nodes.run_sums(0.0, split - 1.0);
+        if split <= n {
+            let (y2, nm2) = nodes.run_sums(split, n);
+            y += y2;
+            nm += nm2;
         }
+        // Each node above was a full strip wide; the two ends have their own width.
         let end_width = match self.rule {
             StripRule::Trapezoid => 0.5 * dx,
             StripRule::NodeSum => dx,
         };
-        let x1 = x0 + n as f64 * dx;
-        let (c0, c1) = (cross(x0), cross(x1));
+        let x1 = x0 + n * dx;
+        let (c0, c1) = (nodes.cross(0.0), nodes.cross(n));
         let k = 0.5 * rho * self.draft * self.drag_coefficient;
-        y = y * dx + (c0 + c1) * end_width;
-        nm = nm * dx + (x0 * c0 + x1 * c1) * end_width;
+        y = y * dx + (c0 + c1) * (end_width - dx);
+        nm = nm * dx + (x0 * c0 + x1 * c1) * (end_width - dx);
         Vector6::new(0.0, -k * y, 0.0, 0.0, 0.0, -k * nm)
+    }
+}
+
+/// The strip nodes of [`CrossFlowDrag`]: node i at x0 + i·dx, with local cross-flow
+/// g(i) = a + b·i. Node numbers are whole f64s: converting an integer index to f64 at every
+/// use cost more than the arithmetic (x86-64 has no one-instruction u64 → f64).
+struct Nodes {
+    a: f64,
+    b: f64,
+    x0: f64,
+    dx: f64,
+}
+
+impl Nodes {
+    fn g(&self, i: f64) -> f64 {
+        self.a + self.b * i
+    }
+
+    fn cross(&self, i: f64) -> f64 {
+        let g = self.g(i);
+        g.abs() * g
+    }
+
+    /// The first node (1..=n) where g's sign differs from node 0's, or n + 1 if none. g is
+    /// monotone in i, also as rounded, so it changes sign at most once: the root, truncated,
+    /// then a step to the exact node (a NaN flow ends at n + 1, and stays NaN).
+    fn sign_change(&self, n: f64) -> f64 {
+        if self.b == 0.0 {
+            return n + 1.0;
+        }
+        let first = self.g(0.0) >= 0.0;
+        // `max` first: a NaN root becomes 1.
+        let mut at = ((-self.a / self.b).max(1.0).min(n + 1.0) as i64) as f64;
+        while at > 1.0 && (self.g(at - 1.0) >= 0.0) != first {
+            at -= 1.0;
+        }
+        while at <= n && (self.g(at) >= 0.0) == first {
+            at += 1.0;
+        }
+        at
+    }
+
+    /// Σ|g|g and Σ x·|g|g over the nodes lo..=hi, where g has one sign. Counted from the end
+    /// nearer g's root, g_k = g₀ + c·k grows away from zero (g₀ and c of one sign), so the
+    /// sums of g_k² and k·g_k² by the power sums of k have no cancellation.
+    fn run_sums(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let (start, far, toward) = if self.g(lo).abs() <= self.g(hi).abs() {
+            (lo, hi, 1.0)
+        } else {
+            (hi, lo, -1.0)
+        };
+        let m = hi - lo;
+        // Σk⁰…Σk³ for k = 0..=m (exact in f64 for any hull's strip count).
+        let q1 = m * (m + 1.0) / 2.0;
+        let (q0, q2, q3) = (m + 1.0, q1 * (2.0 * m + 1.0) / 3.0, q1 * q1);
+        let (g0, c) = (self.g(start), toward * self.b);
+        let sum_g2 = g0 * g0 * q0 + 2.0 * g0 * c * q1 + c * c * q2;
+        let sum_kg2 = g0 * g0 * q1 + 2.0 * g0 * c * q2 + c * c * q3;
+        let sign = if self.g(far) >= 0.0 { 1.0 } else { -1.0 };
+        let x_start = self.x0 + start * self.dx;
+        (
+            sign * sum_g2,
+            sign * (x_start * sum_g2 + toward * self.dx * sum_kg2),
+        )
     }
 }
 
@@ -173,12 +242,13 @@ impl HullLiftDrag {
 mod tests {
     use super::*;
 
-    /// The strip sum as written in Fossen's `crossFlowDrag`: node by node, in order.
-    fn node_by_node(cf: &CrossFlowDrag, v_r: f64, r: f64, rho: f64) -> (f64, f64) {
+    /// The strip sum as written in Fossen's `crossFlowDrag`: node by node, in order; and the
+    /// sums of its terms' magnitudes (for a tolerance where bow and stern cancel).
+    fn node_by_node(cf: &CrossFlowDrag, v_r: f64, r: f64, rho: f64) -> [f64; 4] {
         let n = cf.strips.max(1);
         let dx = cf.length / n as f64;
         let k = 0.5 * rho * cf.draft * cf.drag_coefficient;
-        let (mut y, mut nm) = (0.0, 0.0);
+        let (mut y, mut nm, mut y_abs, mut nm_abs) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..=n {
             let x = -cf.length / 2.0 + i as f64 * dx;
             let end = i == 0 || i == n;
@@ -190,8 +260,10 @@ mod tests {
             let vl = v_r + x * r;
             y -= k * vl.abs() * vl * w;
             nm -= k * x * vl.abs() * vl * w;
+            y_abs += k * vl * vl * w;
+            nm_abs += k * (x * vl * vl * w).abs();
         }
-        (y, nm)
+        [y, nm, y_abs, nm_abs]
     }
 
     #[test]
@@ -205,24 +277,47 @@ mod tests {
                     strips,
                     rule,
                 };
-                // Sway alone, yaw alone, and both with the sign change inside the hull.
-                for (v_r, r) in [
+                // Sway alone, yaw alone, both with the sign change inside the hull, the root
+                // exactly at a node (v_r = 0.1·r at 20 strips of 2 m: x = −0.1), and a spread.
+                let mut cases = vec![
                     (0.3, 0.0),
                     (0.0, -0.4),
                     (0.2, 0.5),
                     (-0.7, 0.9),
                     (1e-3, -2.0),
-                ] {
+                    (0.05, 0.5),
+                    (-1.0, 1.0),
+                    (0.0, 0.0),
+                    (1e-12, 3.0),
+                ];
+                let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+                for _ in 0..400 {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    let u = |shift: u32| ((x >> shift) & 0xFFFF) as f64 / 32768.0 - 1.0;
+                    cases.push((2.0 * u(0), 3.0 * u(16)));
+                    cases.push((u(32) * 1e-4, u(48)));
+                }
+                for (v_r, r) in cases {
                     let nu = Vector6::new(1.0, v_r, 0.0, 0.0, 0.0, r);
                     let f = cf.force(&nu, 1025.0);
-                    let (y, nm) = node_by_node(&cf, v_r, r, 1025.0);
-                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+                    let [y, nm, y_abs, nm_abs] = node_by_node(&cf, v_r, r, 1025.0);
+                    let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-13 * scale;
                     assert!(
-                        close(f[1], y) && close(f[5], nm),
-                        "{rule:?} {strips}: {f} vs {y} {nm}"
+                        close(f[1], y, y_abs) && close(f[5], nm, nm_abs),
+                        "{rule:?} {strips} v_r {v_r} r {r}: {f} vs {y} {nm}"
                     );
                     assert_eq!([f[0], f[2], f[3], f[4]], [0.0; 4]);
                 }
+                // A flow gone NaN stays NaN (for the blow-up check to see), and ends.
+                let f = cf.force(&Vector6::new(0.0, f64::NAN, 0.0, 0.0, 0.0, 0.3), 1025.0);
+                assert!(f[1].is_nan() && f[5].is_nan());
+                let f = cf.force(
+                    &Vector6::new(0.0, 0.2, 0.0, 0.0, 0.0, f64::INFINITY),
+                    1025.0,
+                );
+                assert!(!f[1].is_finite());
             }
         }
     }
