@@ -14,10 +14,12 @@ marine-sitl: the whole process, `simulate` of the same vehicle and commands for 
 row every 20 ms (as Python stores every step), start-up, vehicle loading and output included;
 and, from its summary line, its step loop alone.
 
-The ratio is Python's loop over marine-sitl's whole process: the conservative one. Each time is
-the best of --repeat runs (a shared machine is noisy; the best is the least disturbed), in wall
-time and in CPU time (user + system: Python's loop by time.process_time, the process by its
-rusage), which a machine busy with other work disturbs much less.
+The ratio is Python's loop over marine-sitl's whole process: the conservative one. The two run
+in rounds, one Python loop then one marine-sitl process, --repeat rounds. Each time is the best
+of its runs (a shared machine is noisy; the best is the least disturbed), in wall time and in
+CPU time (user + system: Python's loop by time.process_time, the process by its rusage), which a
+machine busy with other work disturbs much less; and each round's own ratio is shown, as a
+range and its median.
 Not used by `cargo test`. Needs numpy (and PVS: --pvs or $PVS_DIR, its checkout; its `src/`
 goes on sys.path, or install it with `pip install -e DIR`, e.g. into a venv).
 
@@ -183,7 +185,15 @@ def main():
     ratios = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, make, u, ref, args in cases:
-            py = [pvs_loop(make, u) for _ in range(a.repeat)]
+            # Rounds of one Python loop then one marine-sitl process, back to back, so that
+            # both sides of a round meet the same machine (its speed swings ×2 within a
+            # minute on a shared VM: all of one side, then all of the other, measured that).
+            py, runs, cpus = [], [], []
+            for _ in range(a.repeat):
+                py.append(pvs_loop(make, u))
+                before = children_cpu()
+                runs.append(marine_sitl(a.binary, args, Path(tmp) / f"{name}.csv"))
+                cpus.append(children_cpu() - before)
             py_loop = min(t for t, _, _ in py)
             py_cpu = min(c for _, c, _ in py)
             last = py[0][2]
@@ -192,11 +202,8 @@ def main():
             if abs(last[6] - u_ref) > 1e-9 * max(1.0, abs(u_ref)):
                 print(f"  warning: Python's u(100 s) {last[6]} is not the reference's {u_ref}")
             py_stock = min(pvs_stock(make) for _ in range(max(1, a.repeat // 3)))
-            runs, cpus = [], []
-            for _ in range(a.repeat):
-                before = children_cpu()
-                runs.append(marine_sitl(a.binary, args, Path(tmp) / f"{name}.csv"))
-                cpus.append(children_cpu() - before)
+            rounds = sorted(p[0] / r[0] for p, r in zip(py, runs))
+            rounds_cpu = sorted(p[1] / c for p, c in zip(py, cpus))
             ours = min(r[0] for r in runs)
             ours_cpu = min(cpus)
             loop_speed = max(r[1] for r in runs)
@@ -204,7 +211,8 @@ def main():
             ours_loop = steps / loop_speed
             ratio, loop_ratio = py_loop / ours, py_loop / ours_loop
             cpu_ratio = py_cpu / ours_cpu
-            ratios.append((name, ratio, cpu_ratio))
+            median, median_cpu = rounds[len(rounds) // 2], rounds_cpu[len(rounds_cpu) // 2]
+            ratios.append((name, ratio, cpu_ratio, median, median_cpu))
             print(
                 f"{name:9} {py_loop * 1e3:9.1f} ms {py_stock * 1e3:10.1f} ms "
                 f"{ours * 1e3:9.2f} ms {ours_loop * 1e3:8.2f} ms {steps:5} × {dt_us / 1e3:g} ms"
@@ -214,12 +222,17 @@ def main():
                 f"  CPU time: Python's loop {py_cpu * 1e3:.1f} ms, marine-sitl's process "
                 f"{ours_cpu * 1e3:.2f} ms: {cpu_ratio:.0f}×"
             )
+            print(
+                f"  round by round (Python's run over the marine-sitl run after it): "
+                f"{rounds[0]:.0f}–{rounds[-1]:.0f}×, median {median:.0f}× "
+                f"(CPU {rounds_cpu[0]:.0f}–{rounds_cpu[-1]:.0f}×, median {median_cpu:.0f}×)"
+            )
             print(f"  marine-sitl: {runs[0][4]}")
     print(
         "ratio: Python's loop / marine-sitl's whole process (start-up, loading, CSV included); "
         "loop ratio: loop against loop"
     )
-    for label, k in (("wall", 1), ("CPU", 2)):
+    for label, k in (("wall", 1), ("CPU", 2), ("median round's wall", 3), ("median round's CPU", 4)):
         worst = min(r[k] for r in ratios)
         verdict = "meets" if worst >= 100 else "BELOW"
         print(f"slowest {label}-time ratio {worst:.0f}× ({verdict} the 100× target)")

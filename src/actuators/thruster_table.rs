@@ -37,7 +37,9 @@ fn bracket(xs: &[f64], inv_step: Option<f64>, x: f64) -> (usize, f64) {
     }
     match inv_step {
         Some(inv) => {
-            let mut i = (((x - xs[0]) * inv) as usize).min(last - 1);
+            // Through i64: f64 → i64 is one instruction on x86-64, f64 → u64 a dozen (x is
+            // above xs[0] here, or NaN, which becomes 0 either way).
+            let mut i = ((((x - xs[0]) * inv) as i64) as usize).min(last - 1);
             // The product can land a rounding below a grid point: step back or on so that
             // xs[i] <= x < xs[i + 1], and a table point returns its own value exactly.
             if x < xs[i] {

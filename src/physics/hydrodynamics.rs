@@ -226,7 +226,14 @@ impl HullLiftDrag {
         let cd = self.cd0 + cl * cl / (std::f64::consts::PI * self.oswald * ar);
         let q = 0.5 * rho * speed_sq * self.area;
         let (drag, lift) = (q * cd, q * cl);
-        let (sa, ca) = alpha.sin_cos();
+        // sin α and cos α of α = atan2(w_r, u_r), from the flow itself (no sine and cosine
+        // at every evaluation); straight down the span, α = 0.
+        let speed_xz = (nu_r[0] * nu_r[0] + nu_r[2] * nu_r[2]).sqrt();
+        let (sa, ca) = if speed_xz > 0.0 {
+            (nu_r[2] / speed_xz, nu_r[0] / speed_xz)
+        } else {
+            (0.0, 1.0)
+        };
         Vector6::new(
             -ca * drag + sa * lift,
             0.0,
@@ -319,6 +326,52 @@ mod tests {
                 );
                 assert!(!f[1].is_finite());
             }
+        }
+    }
+
+    /// The hull's lift and drag as Fossen's `forceLiftDrag` writes them, with the sine and
+    /// cosine of α taken by the functions.
+    #[test]
+    fn hull_lift_and_drag_are_fossens_force_lift_drag() {
+        let hull = HullLiftDrag {
+            span: 0.19,
+            area: 0.19 * 1.6,
+            cd0: 0.42,
+            oswald: 0.7,
+        };
+        let oracle = |nu: &Vector6<f64>| {
+            let speed_sq = nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2];
+            let alpha = nu[2].atan2(nu[0]);
+            let ar = hull.span * hull.span / hull.area;
+            let cl_alpha = std::f64::consts::PI * ar / (1.0 + (1.0 + (ar / 2.0).powi(2)).sqrt());
+            let cl = cl_alpha * alpha;
+            let cd = hull.cd0 + cl * cl / (std::f64::consts::PI * hull.oswald * ar);
+            let q = 0.5 * 1025.0 * speed_sq * hull.area;
+            let (sa, ca) = alpha.sin_cos();
+            [-ca * q * cd + sa * q * cl, -sa * q * cd - ca * q * cl]
+        };
+        let mut x: u64 = 0x1234_5678_9ABC_DEF1;
+        let mut cases = vec![
+            Vector6::new(0.0, 0.5, 0.0, 0.0, 0.0, 0.0),
+            Vector6::new(-1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            Vector6::new(0.0, 0.0, -0.3, 0.0, 0.0, 0.0),
+        ];
+        for _ in 0..1000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let u = |shift: u32| ((x >> shift) & 0xFFFF) as f64 / 16384.0 - 2.0;
+            cases.push(Vector6::new(u(0), u(16), u(32), 0.0, 0.0, u(48)));
+        }
+        for nu in cases {
+            let f = hull.force(&nu, 1025.0);
+            let [fx, fz] = oracle(&nu);
+            let scale = 1e-12 * (1.0 + fx.abs() + fz.abs());
+            assert!(
+                (f[0] - fx).abs() <= scale && (f[2] - fz).abs() <= scale,
+                "{nu}: {f} vs {fx} {fz}"
+            );
+            assert_eq!([f[1], f[3], f[4], f[5]], [0.0; 4]);
         }
     }
 }
