@@ -7,7 +7,7 @@ use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::{rk4_advance, rk4_stages, Integrable, Rk4Step};
 use crate::sea::{LocalSea, Sea, SeaSpec};
-use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, Vehicle};
+use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, StepThrust, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 /// Default physics step (µs): 1 kHz.
@@ -66,6 +66,8 @@ pub struct Simulation {
     /// it began (µs). `simulate`'s rows between steps come from them ([`Simulation::state_at`]).
     stages: Rk4Step<SimState>,
     last_step_from_us: Option<u64>,
+    /// The step's table thrusters as one matrix, formed in place at every step.
+    thrust: StepThrust,
 }
 
 impl Simulation {
@@ -91,6 +93,7 @@ impl Simulation {
                 k: [SimDerivative::default(); 4],
             },
             last_step_from_us: None,
+            thrust: StepThrust::empty(),
         };
         sim.settle_instant_actuators();
         sim
@@ -260,9 +263,10 @@ impl Simulation {
         self.update_sea(t_us, h);
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
-        let thrust = vehicle.step_thrust(&drive);
+        vehicle.step_thrust_into(&drive, &mut self.thrust);
+        let thrust = &self.thrust;
         rk4_stages(&self.state, h, &mut self.stages.k, |s, out| {
-            vehicle.derivative_into(s, &drive, external, Some(&thrust), out);
+            vehicle.derivative_into(s, &drive, external, Some(thrust), out);
         });
         // The step's start is kept beside its stages (for `state_at`, and to fall back on
         // if the step blows up), and the step's end written over the state: one copy of

@@ -101,6 +101,28 @@ const HALF: usize = MAX_ACTUATORS / 2;
 const _: () = assert!(MAX_ACTUATORS <= 32 && MAX_ACTUATORS.is_multiple_of(2));
 
 impl StepThrust {
+    /// No actuator in it.
+    pub fn empty() -> Self {
+        Self {
+            columns: [SMatrix::zeros(); 2],
+            members: 0,
+            reach: 0.0,
+        }
+    }
+
+    /// Back to empty. Only the members' columns were ever written (the others stay zero), so
+    /// only they are cleared: nothing for a vehicle without table thrusters.
+    fn clear(&mut self) {
+        let mut rest = self.members;
+        while rest != 0 {
+            let i = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            self.columns[i / HALF].column_mut(i % HALF).fill(0.0);
+        }
+        self.members = 0;
+        self.reach = 0.0;
+    }
+
     /// True where every member is fully under water (or the craft cannot breach: a surface
     /// craft's thrusters stay at their draft), so their immersion is 1 at this state.
     fn applies(&self, s: &SimState, env: &Environment, can_breach: bool) -> bool {
@@ -343,13 +365,11 @@ impl Vehicle {
         tau
     }
 
-    /// The table thrusters of a step under `drive` as one matrix (see [`StepThrust`]).
-    pub fn step_thrust(&self, drive: &Drive) -> StepThrust {
-        let mut t = StepThrust {
-            columns: [SMatrix::zeros(); 2],
-            members: 0,
-            reach: 0.0,
-        };
+    /// The table thrusters of a step under `drive` as one matrix (see [`StepThrust`]), into
+    /// `t` (the simulation's, kept from step to step: built and returned, its 800 bytes were
+    /// cleared and copied at every step, by vehicles without a thruster too).
+    pub fn step_thrust_into(&self, drive: &Drive, t: &mut StepThrust) {
+        t.clear();
         for (i, a) in self.actuators.iter().enumerate() {
             if let ActuatorKind::TableThruster(thruster) = &a.kind {
                 if drive.gains[i] != 0.0 {
@@ -360,7 +380,6 @@ impl Vehicle {
                 }
             }
         }
-        t
     }
 
     /// Each actuator's generalised force at a state (at CO, body axes), one by one: the terms

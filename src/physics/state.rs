@@ -90,6 +90,10 @@ impl BodyDerivative {
 
 impl BodyState {
     /// `out = self + h·Σ wᵢ·dᵢ` ([`crate::physics::integrator::Integrable::advance_into`]).
+    /// Always inlined into the simulator state's: called apart, its 13 numbers went through
+    /// the stack, and whether LLVM inlined it changed with unrelated edits (±300 instructions
+    /// a step).
+    #[inline(always)]
     pub fn advance_into<const N: usize>(
         &self,
         ds: [&BodyDerivative; N],
