@@ -270,15 +270,16 @@ impl MarineBody {
                     let across = -sn * sy + se * cy;
                     (-across.atan(), along.atan())
                 };
-                let eta = Vector6::new(
-                    0.0,
-                    0.0,
+                // −G·η with η = (0, 0, z, φ, θ, 0): only G's three columns that meet a
+                // non-zero (the zeros' products added nothing but instructions).
+                let (z, phi, theta) = (
                     s.position_ned.z + env.surface_elevation,
                     roll - roll_surface,
                     pitch - pitch_surface,
-                    0.0,
                 );
-                let mut f = -(g_matrix * eta);
+                let mut f = -(g_matrix.column(2) * z
+                    + g_matrix.column(3) * phi
+                    + g_matrix.column(4) * theta);
                 let down_body = r.row(2).transpose();
                 if *heave == HeaveForce::Vertical {
                     let heave_force = f[2];
