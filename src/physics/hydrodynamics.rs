@@ -159,15 +159,16 @@ impl Nodes {
     }
 
     /// The first node (1..=n) where g's sign differs from node 0's, or n + 1 if none. g is
-    /// monotone in i, also as rounded, so it changes sign at most once: the root, truncated,
-    /// then a step to the exact node (a NaN flow ends at n + 1, and stays NaN).
+    /// monotone in i, also as rounded, so it changes sign at most once, and only if the last
+    /// node's sign is not the first's (not for r = 0, nor for a NaN flow, which stays NaN):
+    /// then the root, truncated, and a step to the exact node.
     fn sign_change(&self, n: f64) -> f64 {
-        if self.b == 0.0 {
+        let first = self.g(0.0) >= 0.0;
+        if (self.g(n) >= 0.0) == first {
             return n + 1.0;
         }
-        let first = self.g(0.0) >= 0.0;
-        // `max` first: a NaN root becomes 1.
-        let mut at = ((-self.a / self.b).max(1.0).min(n + 1.0) as i64) as f64;
+        // `max` first: were the root NaN (an infinite flow), it would become 1.
+        let mut at = ((-self.a / self.b).max(1.0).min(n) as i64) as f64;
         while at > 1.0 && (self.g(at - 1.0) >= 0.0) != first {
             at -= 1.0;
         }
