@@ -228,7 +228,7 @@ impl HullLiftDrag {
         let q = 0.5 * rho * speed_sq * self.area;
         let (drag, lift) = (q * cd, q * cl);
         // sin α and cos α of α = atan2(w_r, u_r), from the flow itself (no sine and cosine
-        // at every evaluation); straight down the span, α = 0.
+        // at every evaluation); with no flow in the x–z plane, α = atan2(0, 0) = 0.
         let speed_xz = (nu_r[0] * nu_r[0] + nu_r[2] * nu_r[2]).sqrt();
         let (sa, ca) = if speed_xz > 0.0 {
             (nu_r[2] / speed_xz, nu_r[0] / speed_xz)
