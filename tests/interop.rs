@@ -502,6 +502,13 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             .collect();
         pilot.arg(format!("--mission={}", wps.join(";")));
         pilot.args(["--mission-first", "--mission-timeout", "400"]);
+        if case.scenario.is_some() {
+            // Arming takes 24–32 s and varies by seconds from run to run: started when armed,
+            // the mission met the seas at another phase each time (its worst track 4.6–8.4 m
+            // in six runs). At a fixed time on the autopilot's clock, which is the
+            // simulation's, it meets the same seas (6.9–7.3 m in three runs).
+            pilot.arg("--mission-at=45");
+        }
     }
     pilot.args(plan(case));
     let out = pilot.output().unwrap();

@@ -286,9 +286,19 @@ class Pilot:
                         sys.exit(4)
                     return len(items)
 
-    def fly_mission(self, waypoints, timeout_s):
+    def fly_mission(self, waypoints, timeout_s, at_s=None):
         n = self.upload_mission(waypoints)
         last_seq = n - 1
+        if at_s is not None:
+            # Not before this autopilot time: its clock is the simulation's in lockstep, so a
+            # case in a sea meets the same waves at the start however long arming took.
+            last_sticks = 0.0
+            while self.boot_ms < at_s * 1000.0:
+                self.check_time("mission start")
+                if time.monotonic() - last_sticks > STICK_PERIOD_S:
+                    self.release_sticks()
+                    last_sticks = time.monotonic()
+                self.pump(block=True)
         self.ensure_mode("AUTO" if self.kind != "px4" else "MISSION")
         if self.kind == "px4":
             self.m.mav.command_long_send(self.m.target_system, self.m.target_component,
@@ -319,6 +329,7 @@ def main() -> int:
     p.add_argument("--mission", type=parse_mission, help="LAT,LON;LAT,LON;… flown in AUTO after the phases")
     p.add_argument("--mission-timeout", type=float, default=300.0, help="autopilot seconds for the mission")
     p.add_argument("--mission-first", action="store_true", help="fly the mission before the phases (from home)")
+    p.add_argument("--mission-at", type=float, help="start the mission at this autopilot time (s), not sooner")
     p.add_argument("--px4-uuv", action="store_true", help="PX4 UUV: arm with the throttle low; no roll stick")
     p.add_argument("--offboard", action="store_true", help="PX4: fly the phases in OFFBOARD (attitude + body thrust)")
     p.add_argument("--timeout", type=float, default=180.0, help="wall-clock seconds for everything")
@@ -347,12 +358,12 @@ def main() -> int:
         pilot.pump(block=True)
     pilot.arm(args.mode)
     if args.mission and args.mission_first:
-        pilot.fly_mission(args.mission, args.mission_timeout)
+        pilot.fly_mission(args.mission, args.mission_timeout, args.mission_at)
         pilot.ensure_mode(args.mode)
     for name, secs, sticks in args.phase:
         pilot.phase(name, secs, sticks)
     if args.mission and not args.mission_first:
-        pilot.fly_mission(args.mission, args.mission_timeout)
+        pilot.fly_mission(args.mission, args.mission_timeout, args.mission_at)
     pilot.release_sticks()
     m.arducopter_disarm()
     pilot.out("result ok")
