@@ -207,6 +207,17 @@ class Pilot:
             self.boot_ms, self.m.target_system, self.m.target_component, ignore_rates,
             [cy, 0.0, 0.0, sy], 0.0, 0.0, 0.0, forward)
 
+    def hold_until(self, what, done, every):
+        """Reads the autopilot until `done()`, calling `every()` each STICK_PERIOD_S: the
+        sticks or setpoints it must keep hearing (PX4 takes silence for a lost radio)."""
+        last = 0.0
+        while not done():
+            self.check_time(what)
+            if time.monotonic() - last > STICK_PERIOD_S:
+                every()
+                last = time.monotonic()
+            self.pump(block=True)
+
     def offboard_phase(self, name, seconds, sticks):
         forward, _lateral, _vertical, yaw_stick = sticks
         if not self.in_offboard:
@@ -224,16 +235,16 @@ class Pilot:
             self.ensure_mode_with(keep_alive, "OFFBOARD")
         start = self.boot_ms
         end = start + seconds * 1000.0
-        last, last_ms = 0.0, self.boot_ms
-        while self.boot_ms < end:
-            self.check_time(f"phase {name}")
-            if time.monotonic() - last > STICK_PERIOD_S:
-                self.yaw_sp += math.radians(30.0) * yaw_stick * (self.boot_ms - last_ms) / 1000.0
-                last_ms = self.boot_ms
-                self.attitude_target(self.yaw_sp, forward)
-                self.sticks(0, 0, 0, 0)
-                last = time.monotonic()
-            self.pump(block=True)
+        last_ms = self.boot_ms
+
+        def setpoints():
+            nonlocal last_ms
+            self.yaw_sp += math.radians(30.0) * yaw_stick * (self.boot_ms - last_ms) / 1000.0
+            last_ms = self.boot_ms
+            self.attitude_target(self.yaw_sp, forward)
+            self.sticks(0, 0, 0, 0)
+
+        self.hold_until(f"phase {name}", lambda: self.boot_ms >= end, setpoints)
         self.out(f"phase {name} {start} {self.boot_ms}")
 
     def phase(self, name, seconds, sticks):
@@ -243,13 +254,7 @@ class Pilot:
             self.ensure_mode(name[len("mode="):])
         start = self.boot_ms
         end = start + seconds * 1000.0
-        last = 0.0
-        while self.boot_ms < end:
-            self.check_time(f"phase {name}")
-            if time.monotonic() - last > STICK_PERIOD_S:
-                self.sticks(*sticks)
-                last = time.monotonic()
-            self.pump(block=True)
+        self.hold_until(f"phase {name}", lambda: self.boot_ms >= end, lambda: self.sticks(*sticks))
         self.out(f"phase {name} {start} {self.boot_ms}")
 
     def upload_mission(self, waypoints):
@@ -292,31 +297,23 @@ class Pilot:
         if at_s is not None:
             # Not before this autopilot time: its clock is the simulation's in lockstep, so a
             # case in a sea meets the same waves at the start however long arming took.
-            last_sticks = 0.0
-            while self.boot_ms < at_s * 1000.0:
-                self.check_time("mission start")
-                if time.monotonic() - last_sticks > STICK_PERIOD_S:
-                    self.release_sticks()
-                    last_sticks = time.monotonic()
-                self.pump(block=True)
+            self.hold_until("mission start", lambda: self.boot_ms >= at_s * 1000.0, self.release_sticks)
         self.ensure_mode("AUTO" if self.kind != "px4" else "MISSION")
         if self.kind == "px4":
             self.m.mav.command_long_send(self.m.target_system, self.m.target_component,
                                          mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
         self.out(f"mission_start {self.boot_ms}")
         start = self.boot_ms
-        last_sticks = 0.0
-        while last_seq not in self.reached:
-            self.check_time("mission")
-            if time.monotonic() - last_sticks > STICK_PERIOD_S:
-                # Rover: no override, the mission steers; PX4: centred sticks, or it takes the
-                # silence for a lost radio and fails safe.
-                self.release_sticks()
-                last_sticks = time.monotonic()
-            self.pump(block=True)
+
+        def finished():
             if self.boot_ms - start > timeout_s * 1000.0:
                 self.out(f"result fail mission not finished in {timeout_s} s (reached {self.reached})")
                 sys.exit(5)
+            return last_seq in self.reached
+
+        # Rover: no override, the mission steers; PX4: centred sticks, or it takes the silence
+        # for a lost radio and fails safe.
+        self.hold_until("mission", finished, self.release_sticks)
         self.out(f"mission_done {self.boot_ms}")
 
 

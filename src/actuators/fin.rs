@@ -11,6 +11,7 @@
 //!   which the reference's hydrodynamic derivatives account for elsewhere.
 
 use super::foil::FoilCoefficients;
+use crate::math::unwrap_angle;
 use crate::physics::fossen::wrench_at;
 use nalgebra::{Unit, Vector3, Vector6};
 
@@ -94,14 +95,7 @@ impl Fin {
                     .atan2(towards_flow.dot(&chord));
                 (towards_flow, alpha)
             }
-            Incidence::DeflectionOnly => {
-                let alpha = if delta.abs() <= std::f64::consts::PI {
-                    delta
-                } else {
-                    delta.sin().atan2(delta.cos())
-                };
-                (*self.chord.as_ref(), alpha)
-            }
+            Incidence::DeflectionOnly => (*self.chord.as_ref(), unwrap_angle(0.0, delta)),
         };
         let (cl, cd, cm) = self.coefficients.at(alpha);
         let q = 0.5 * rho * speed_sq * self.area;
