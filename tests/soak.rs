@@ -299,3 +299,34 @@ fn the_ardupilot_lockstep_allocates_nothing() {
     assert!(bytes > 0);
     assert_eq!(during, 0, "{during} allocations in 3 000 frames");
 }
+
+#[test]
+fn the_trajectory_rows_allocate_nothing() {
+    // `simulate --out`'s and `run --log`'s path per row, with a fault active (its text is
+    // written on every row).
+    use marine_sitl::faults::{parse_fault, FaultPlan};
+    use marine_sitl::output::TrajectoryWriter;
+    let mut sim = Simulation::new(heavy(), DEFAULT_DT_US);
+    let names: Vec<String> = sim
+        .vehicle
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let fault = parse_fault("motor2:efficiency=0.5@0", &refs).unwrap();
+    sim.set_faults(FaultPlan::new(vec![fault]));
+    let mut csv = TrajectoryWriter::new(std::io::sink(), &refs).unwrap();
+    let mut rows = |sim: &mut Simulation, n: usize| {
+        for i in 0..n {
+            sim.set_command(0, (i as f64 * 1e-3).sin());
+            sim.step();
+            csv.write_row(sim).unwrap();
+        }
+    };
+    rows(&mut sim, 1_000);
+    let before = allocations();
+    rows(&mut sim, 10_000);
+    let during = allocations() - before;
+    assert_eq!(during, 0, "{during} allocations in 10 000 rows");
+}

@@ -100,40 +100,55 @@ pub struct Fault {
     pub to_us: u64,
 }
 
+/// [`Fault::kind_text`]: the kind as `--fault` writes it.
+pub struct KindText<'a>(&'a Fault);
+
+impl std::fmt::Display for KindText<'_> {
+    fn fmt(&self, out: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // The kind's word, and its value if it has one.
+        let (word, value) = match self.0.effect {
+            FaultEffect::Actuator { fault, .. } => match fault {
+                ActuatorFault::Fail => ("fail", None),
+                ActuatorFault::Efficiency(f) => ("efficiency", Some(f)),
+                ActuatorFault::Stuck => ("stuck", None),
+                ActuatorFault::Reversed => ("reversed", None),
+                ActuatorFault::Offset(x) => ("offset", Some(x)),
+            },
+            FaultEffect::Sensor(s) => match s {
+                SensorFault::GpsLoss => ("loss", None),
+                SensorFault::GpsJump { north_m } => ("jump", Some(north_m)),
+                SensorFault::GpsNoise { sigma_m } => ("noise", Some(sigma_m)),
+                SensorFault::CompassBias { deg } => ("bias", Some(deg)),
+                SensorFault::BaroDrift { pa_per_s } => ("drift", Some(pa_per_s)),
+                SensorFault::BaroFreeze => ("freeze", None),
+                SensorFault::ImuBias { axis, m_s2 } => match axis {
+                    None => ("bias", Some(m_s2)),
+                    Some(a) => (["bias_x", "bias_y", "bias_z"][a.min(2)], Some(m_s2)),
+                },
+                SensorFault::RangefinderOff => ("off", None),
+            },
+            FaultEffect::Link(l) => match l {
+                LinkFault::Drop { fraction } => ("drop", Some(fraction)),
+                LinkFault::Latency { seconds } => ("latency", Some(seconds)),
+            },
+        };
+        match value {
+            None => out.write_str(word),
+            Some(v) => write!(out, "{word}={v}"),
+        }
+    }
+}
+
 impl Fault {
     pub fn is_active_at(&self, t_us: u64) -> bool {
         self.from_us <= t_us && t_us < self.to_us
     }
 
     /// The kind as written after the target: `fail`, `efficiency=0.5`, `loss`, `drop=0.1`.
-    pub fn kind_text(&self) -> String {
-        let with = |name: &str, v: f64| format!("{name}={v}");
-        match self.effect {
-            FaultEffect::Actuator { fault, .. } => match fault {
-                ActuatorFault::Fail => "fail".into(),
-                ActuatorFault::Efficiency(f) => with("efficiency", f),
-                ActuatorFault::Stuck => "stuck".into(),
-                ActuatorFault::Reversed => "reversed".into(),
-                ActuatorFault::Offset(x) => with("offset", x),
-            },
-            FaultEffect::Sensor(s) => match s {
-                SensorFault::GpsLoss => "loss".into(),
-                SensorFault::GpsJump { north_m } => with("jump", north_m),
-                SensorFault::GpsNoise { sigma_m } => with("noise", sigma_m),
-                SensorFault::CompassBias { deg } => with("bias", deg),
-                SensorFault::BaroDrift { pa_per_s } => with("drift", pa_per_s),
-                SensorFault::BaroFreeze => "freeze".into(),
-                SensorFault::ImuBias { axis, m_s2 } => match axis {
-                    None => with("bias", m_s2),
-                    Some(a) => with(["bias_x", "bias_y", "bias_z"][a.min(2)], m_s2),
-                },
-                SensorFault::RangefinderOff => "off".into(),
-            },
-            FaultEffect::Link(l) => match l {
-                LinkFault::Drop { fraction } => with("drop", fraction),
-                LinkFault::Latency { seconds } => with("latency", seconds),
-            },
-        }
+    /// Text to format, not a `String`: the CSV writes it on every row a fault is active, and
+    /// the step loop allocates nothing.
+    pub fn kind_text(&self) -> KindText<'_> {
+        KindText(self)
     }
 
     /// `motor3 fail`: how the status line names it.
