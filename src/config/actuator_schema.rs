@@ -233,8 +233,8 @@ pub fn read_actuators(
         heads,
         reading: &reading,
     };
-    seed.deserialize(toml::Deserializer::new(text))
-        .map_err(|e| (reading.get(), e))
+    let document = toml::Deserializer::parse(text).map_err(|e| (None, e))?;
+    seed.deserialize(document).map_err(|e| (reading.get(), e))
 }
 
 /// The whole file, of which only `actuators` is read.
