@@ -306,17 +306,12 @@ fn the_trajectory_rows_allocate_nothing() {
     // written on every row).
     use marine_sitl::faults::{parse_fault, FaultPlan};
     use marine_sitl::output::TrajectoryWriter;
-    let mut sim = Simulation::new(heavy(), DEFAULT_DT_US);
-    let names: Vec<String> = sim
-        .vehicle
-        .actuators
-        .iter()
-        .map(|a| a.name.clone())
-        .collect();
-    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let fault = parse_fault("motor2:efficiency=0.5@0", &refs).unwrap();
+    let vehicle = heavy();
+    let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    let fault = parse_fault("motor2:efficiency=0.5@0", &names).unwrap();
+    let mut csv = TrajectoryWriter::new(std::io::sink(), &names).unwrap();
+    let mut sim = Simulation::new(vehicle.clone(), DEFAULT_DT_US);
     sim.set_faults(FaultPlan::new(vec![fault]));
-    let mut csv = TrajectoryWriter::new(std::io::sink(), &refs).unwrap();
     let mut rows = |sim: &mut Simulation, n: usize| {
         for i in 0..n {
             sim.set_command(0, (i as f64 * 1e-3).sin());
