@@ -20,7 +20,8 @@ fn cpu_mismatch() -> Option<String> {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     {
         use std::arch::x86_64::__cpuid;
-        // (CPUID leaf, register, bit) of each x86-64-v3 feature (Intel SDM vol. 2A, CPUID).
+        // Each x86-64-v3 feature and its CPUID register shifted to put its bit at bit 0
+        // (Intel SDM vol. 2A, CPUID: leaf 1 ECX, leaf 7 EBX, leaf 0x8000_0001 ECX).
         let (leaf1, leaf7, ext1) = (__cpuid(1), __cpuid(7), __cpuid(0x8000_0001));
         let features = [
             ("avx", leaf1.ecx >> 28),
