@@ -260,7 +260,7 @@ impl Checker<'_> {
 
 /// Reads and validates a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let text = crate::catalogue::read(path).map_err(|source| ScenarioError::Io {
         path: path.display().to_string(),
         source,
     })?;

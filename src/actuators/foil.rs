@@ -47,7 +47,7 @@ impl FoilCoefficients {
     /// Reads rows `source,Re,alpha_deg,cl,cd[,cm]` (with `#` comments and a header) and keeps
     /// those of one source and Reynolds number.
     pub fn from_csv(path: &Path, source: &str, reynolds: f64) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+        let text = crate::catalogue::read(path).map_err(|e| ConfigError::Io {
             path: path.to_path_buf(),
             source: e,
         })?;

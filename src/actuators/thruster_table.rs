@@ -130,7 +130,7 @@ impl ThrusterTable {
     /// Reads a CSV with `#` comment lines and a header naming at least `voltage_V`, `pwm_us`,
     /// `current_A` and `force_N` (the layout of `params/actuators/t200.csv`).
     pub fn from_csv(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = crate::catalogue::read(path).map_err(|source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
         })?;

@@ -3,6 +3,7 @@
 //! ratios). The timed pieces are `crate::bench`'s, which the criterion benchmarks in
 //! `benches/` time too. Build with `--release`.
 
+use super::load::load_vehicle;
 use super::CliError;
 use crate::bench::floor::floor;
 use crate::bench::loopback::{Echo, ScriptedArduPilot, ScriptedPx4};
@@ -10,14 +11,13 @@ use crate::bench::{
     ardupilot_lockstep, best_us, compare_infallible_us, compare_us, driven, floor_applies,
     hil_lockstep, mid_controls, mid_pwm, vehicle_files, ARDUPILOT_FRAME_RATE,
 };
-use crate::config::load_vehicle;
 use clap::Args;
 use std::io;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Vehicle files to time (default: every file in params/vehicles/).
+    /// Vehicle files to time (default: every file in params/vehicles/, or the catalogue's).
     pub vehicles: Vec<PathBuf>,
     /// Simulated seconds per vehicle (and as many floor steps).
     #[arg(long, default_value_t = 60.0)]
@@ -31,7 +31,15 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     let mut files = args.vehicles.clone();
     if files.is_empty() {
         let dir = PathBuf::from("params/vehicles");
-        files = vehicle_files(&dir).map_err(|source| CliError::Io { path: dir, source })?;
+        files = if dir.is_dir() {
+            vehicle_files(&dir).map_err(|source| CliError::Io { path: dir, source })?
+        } else {
+            // Outside a checkout: the catalogue built into the binary.
+            crate::catalogue::vehicles()
+                .into_iter()
+                .map(|name| crate::catalogue::vehicle(std::path::Path::new(name)))
+                .collect()
+        };
     }
     if files.is_empty() {
         return Err(CliError::Usage("no vehicle files to time".into()));

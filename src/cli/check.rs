@@ -1,8 +1,8 @@
 //! `marine-sitl check`: validate a vehicle file and print what follows from it.
 
+use super::load::load_vehicle;
 use super::CliError;
 use crate::actuators::allocation::allocation_matrix;
-use crate::config::load_vehicle;
 use crate::config::schema::VehicleKind;
 use crate::math::quat_to_matrix;
 use crate::physics::equilibrium::{buoyancy, rest_state, Buoyancy, PartialPose};

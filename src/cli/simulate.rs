@@ -49,7 +49,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "SPEED,DIR_DEG")]
     pub current: Option<String>,
     #[command(flatten)]
-    pub sea: super::SeaArgs,
+    pub sea: super::load::SeaArgs,
     /// Write the trajectory to this CSV instead of printing a summary.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -258,7 +258,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
-    let (vehicle, sea, scenario_faults) = super::load_placed(
+    let (vehicle, sea, scenario_faults) = super::load::load_placed(
         &args.vehicle,
         args.start.as_deref(),
         args.current.as_deref(),
@@ -283,7 +283,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         wrench[4] = m[1];
         wrench[5] = m[2];
     }
-    let plan = super::fault_plan(&args.fault, scenario_faults, &vehicle, 1, |f| {
+    let plan = super::load::fault_plan(&args.fault, scenario_faults, &vehicle, 1, |f| {
         if f.is_sensor() {
             Some("`simulate` has no sensors: sensor faults act on the MAVLink HIL link (`run --link mavlink:…`)")
         } else if f.is_link() {

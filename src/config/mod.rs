@@ -55,7 +55,7 @@ pub enum ConfigError {
 
 /// Reads and parses a vehicle file (schema only; see [`build_vehicle`] for validation).
 pub fn read_vehicle_file(path: &Path) -> Result<VehicleFile, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+    let text = crate::catalogue::read(path).map_err(|source| ConfigError::Io {
         path: path.to_path_buf(),
         source,
     })?;

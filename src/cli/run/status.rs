@@ -2,7 +2,10 @@
 //! otherwise, nothing with `--quiet`.
 
 use crate::sim::Simulation;
+use std::fs::File;
 use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 pub struct StatusLine {
@@ -15,6 +18,10 @@ pub struct StatusLine {
     pub link_state: String,
     /// Fault events already told: (the plan's session, how many of its events).
     faults_told: (u64, usize),
+    /// `launch`: the status line is drawn only once this is set.
+    shown: Option<Arc<AtomicBool>>,
+    /// `launch`: every event line also goes here (the run directory's log).
+    events: Option<File>,
 }
 
 impl StatusLine {
@@ -33,7 +40,24 @@ impl StatusLine {
             last_frames: 0,
             link_state: String::new(),
             faults_told: (0, 0),
+            shown: None,
+            events: None,
         }
+    }
+
+    /// Shares the terminal with `launch`: no status line until `shown` is set, and every
+    /// event line also appended to `events`.
+    pub fn share_terminal(&mut self, shown: Arc<AtomicBool>, events: Option<File>) {
+        self.shown = Some(shown);
+        self.events = events;
+    }
+
+    fn drawn(&self) -> bool {
+        !self.quiet
+            && self
+                .shown
+                .as_ref()
+                .is_none_or(|s| s.load(Ordering::Relaxed))
     }
 
     /// An event line for each fault that started or ended since the last call.
@@ -61,6 +85,11 @@ impl StatusLine {
 
     /// A one-off event ("connected from …"), on its own line.
     pub fn event(&mut self, text: &str) {
+        if let Some(f) = self.events.as_mut() {
+            if !text.is_empty() {
+                let _ = writeln!(f, "{text}");
+            }
+        }
         if self.quiet {
             return;
         }
@@ -73,13 +102,13 @@ impl StatusLine {
 
     /// Whether a redraw is due (so callers can skip formatting their counters).
     pub fn due(&self) -> bool {
-        !self.quiet && self.last.elapsed() >= self.interval
+        self.drawn() && self.last.elapsed() >= self.interval
     }
 
     /// Redraws the status line if it is due. `frames` is the link's count of exchanges (for
     /// the rate); `counters` its own tallies, already worded.
     pub fn update(&mut self, sim: &Simulation, frames: u64, counters: &str) {
-        if self.quiet || self.last.elapsed() < self.interval {
+        if !self.drawn() || self.last.elapsed() < self.interval {
             return;
         }
         // After a blow-up the links keep answering with the last finite state: say why it

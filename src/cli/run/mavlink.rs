@@ -1,25 +1,41 @@
 //! `marine-sitl run --link mavlink:…`: MAVLink HIL for PX4 SITL, HITL and scripts.
 
-use super::run::{prepare, RunArgs};
+use super::args::RunArgs;
+use super::outputs::{prepare, RunOutputs};
 use super::telemetry::AUTOPILOT_STREAM;
-use super::CliError;
+use crate::cli::CliError;
 use crate::link::hil::{HilSession, Tap};
 use crate::link::hil_runner::{serve, ClockOptions, LinkEvent};
 use crate::link::transport::{LinkSpec, Transport};
 use crate::sensors::SensorSuite;
+use crate::sim::Simulation;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-pub fn run(args: RunArgs) -> Result<(), CliError> {
+/// The HIL link, its socket (or serial port) open and ready to serve.
+pub(super) struct HilRun {
+    sim: Simulation,
+    pub out: RunOutputs,
+    session: HilSession,
+    clock: ClockOptions,
+    runtime: tokio::runtime::Runtime,
+    transport: Transport,
+    local: String,
+    link: String,
+    speedup: Option<f64>,
+    autopilot_timeout: f64,
+}
+
+/// Loads the vehicle and opens the link.
+pub(super) fn open(args: &RunArgs) -> Result<HilRun, CliError> {
     let spec = LinkSpec::parse(&args.link).map_err(|e| CliError::Usage(format!("--link {e}")))?;
     if let Some(s) = args.speedup {
         if !(s.is_finite() && s > 0.0) {
             return Err(CliError::Usage(format!("--speedup {s}: must be positive")));
         }
     }
-    let (mut sim, mut out) = prepare(&args)?;
+    let (sim, mut out) = prepare(args)?;
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, (!args.no_noise).then_some(args.seed))
         .map_err(|e| CliError::Usage(format!("{}: {e}", args.vehicle.display())))?;
     let utc_us = SystemTime::now()
@@ -42,31 +58,61 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             path: PathBuf::from("tokio runtime"),
             source,
         })?;
-    let stop = Arc::new(AtomicBool::new(false));
-    if let Some(limit) = args.exit_after {
-        let flag = stop.clone();
-        std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_secs_f64(limit.max(0.0)));
-            flag.store(true, Ordering::Relaxed);
-        });
-    }
     let link_err = |source| CliError::Io {
         path: PathBuf::from(&args.link),
         source,
     };
-    let mut error: Option<CliError> = None;
-    runtime.block_on(async {
-        let mut transport = Transport::open(&spec).await.map_err(link_err)?;
-        let local = transport.describe();
-        out.status.event(&format!(
-            "marine-sitl: {} — MAVLink HIL on {local}{}",
-            sim.vehicle.name,
-            match args.speedup {
-                Some(s) => format!(", real time × {s}"),
-                None => ", lockstep once the autopilot asks".to_string(),
-            }
-        ));
-        out.announce_faults(&sim);
+    let transport = runtime.block_on(Transport::open(&spec)).map_err(link_err)?;
+    let local = transport.describe();
+    out.status.event(&format!(
+        "marine-sitl: {} — MAVLink HIL on {local}{}",
+        sim.vehicle.name,
+        match args.speedup {
+            Some(s) => format!(", real time × {s}"),
+            None => ", lockstep once the autopilot asks".to_string(),
+        }
+    ));
+    out.announce_faults(&sim);
+    Ok(HilRun {
+        sim,
+        out,
+        session,
+        clock,
+        runtime,
+        transport,
+        local,
+        link: args.link.clone(),
+        speedup: args.speedup,
+        autopilot_timeout: args.autopilot_timeout,
+    })
+}
+
+impl HilRun {
+    /// Where the link listens or what it connects to.
+    pub fn describe(&self) -> &str {
+        &self.local
+    }
+
+    /// Serves the autopilot until `stop` is set.
+    pub fn serve(self, stop: &AtomicBool) -> Result<(), CliError> {
+        let HilRun {
+            mut sim,
+            mut out,
+            mut session,
+            clock,
+            runtime,
+            mut transport,
+            local,
+            link,
+            speedup,
+            autopilot_timeout,
+        } = self;
+        let link_err = |source| CliError::Io {
+            path: PathBuf::from(&link),
+            source,
+        };
+        let mut error: Option<CliError> = None;
+        runtime.block_on(async {
         let mut reported = 0;
         let mut peer_state = format!("waiting on {local}");
         let started = Instant::now();
@@ -75,7 +121,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             &mut sim,
             &mut session,
             clock,
-            &stop,
+            stop,
             |event, sim, session| {
                 match event {
                     LinkEvent::Connected(p) => {
@@ -98,7 +144,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     LinkEvent::Idle => out.tick(sim),
                     LinkEvent::AutopilotSilent => out.status.event(&format!(
                         "no actuator message for {:.1} s: actuators neutral until the autopilot is back",
-                        args.autopilot_timeout
+                        autopilot_timeout
                     )),
                     LinkEvent::AutopilotBack => {
                         out.status.event("actuator messages again: the autopilot drives")
@@ -126,7 +172,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 }
                 let mode = if session.got_actuators
                     && session.lockstep_requested
-                    && args.speedup.is_none()
+                    && speedup.is_none()
                 {
                     "lockstep"
                 } else {
@@ -159,8 +205,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         .await
         .map_err(link_err)
     })?;
-    if let Some(e) = error {
-        return Err(e);
+        if let Some(e) = error {
+            return Err(e);
+        }
+        out.finish()
     }
-    out.finish()
 }

@@ -1,0 +1,199 @@
+//! What every link's loop reports to (the status line, the truth log, the ground-station
+//! view, the telemetry log, Foxglove), and the simulation they all start from.
+
+use super::args::{RunArgs, FOXGLOVE_PORT};
+use super::status::StatusLine;
+use super::telemetry::{GroundStations, TlogFile};
+use crate::cli::load::{fault_plan, load_placed};
+use crate::cli::CliError;
+use crate::output::TrajectoryWriter;
+use crate::sim::Simulation;
+use crate::view::FoxgloveView;
+use std::fs::File;
+use std::io::BufWriter;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// What every link's loop reports to: the status line and the truth log.
+pub(super) struct RunOutputs {
+    log: Option<(TrajectoryWriter<BufWriter<File>>, PathBuf)>,
+    log_every_us: u64,
+    next_log_us: u64,
+    last_flush: Instant,
+    pub status: StatusLine,
+    gcs: Option<GroundStations>,
+    pub tlog: Option<TlogFile>,
+    /// `--foxglove` and `--record`: the run, live and recorded.
+    pub foxglove: Option<FoxgloveView>,
+    blow_up_told: bool,
+}
+
+impl RunOutputs {
+    fn new(args: &RunArgs, sim: &Simulation) -> Result<Self, CliError> {
+        let log = match &args.log {
+            None => None,
+            Some(path) => {
+                let io = |source| CliError::Io {
+                    path: path.clone(),
+                    source,
+                };
+                let file = File::create(path).map_err(io)?;
+                let names: Vec<&str> = sim
+                    .vehicle
+                    .actuators
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect();
+                let mut w = TrajectoryWriter::new(BufWriter::new(file), &names).map_err(io)?;
+                w.flush().map_err(io)?;
+                Some((w, path.clone()))
+            }
+        };
+        if args.gcs_sysid == 0 {
+            return Err(CliError::Usage(
+                "--gcs-sysid 0: ground stations ignore system 0; give 1–255".into(),
+            ));
+        }
+        let gcs = if args.gcs.is_empty() {
+            None
+        } else {
+            Some(GroundStations::open(&args.gcs, args.gcs_sysid, sim)?)
+        };
+        let tlog = args.tlog.as_deref().map(TlogFile::create).transpose()?;
+        // Without HOST:PORT, each instance its own port, as the autopilot links do.
+        let live = args.foxglove.map(|addr| {
+            addr.unwrap_or_else(|| {
+                SocketAddr::from(([127, 0, 0, 1], FOXGLOVE_PORT + 10 * args.instance))
+            })
+        });
+        let foxglove = match (live, &args.record) {
+            (None, None) => None,
+            (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
+        };
+        let mut status = StatusLine::new(args.quiet);
+        if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
+            status.event(&format!(
+                "Foxglove: ws://{addr} (Open connection → Foxglove WebSocket)"
+            ));
+        }
+        if let Some(g) = &gcs {
+            status.event(&g.describe());
+        }
+        Ok(Self {
+            log,
+            log_every_us: (args.log_every.max(1e-6) * 1e6).round() as u64,
+            next_log_us: 0,
+            last_flush: Instant::now(),
+            status,
+            gcs,
+            tlog,
+            foxglove,
+            blow_up_told: false,
+        })
+    }
+
+    /// One line per fault on the timeline, after the link has said where it listens (scripts
+    /// read the address from the first line).
+    pub fn announce_faults(&mut self, sim: &Simulation) {
+        for f in sim.faults().faults() {
+            self.status.event(&format!("fault planned: {f}"));
+        }
+    }
+
+    /// Whatever the simulation does: the ground stations' view, on the wall clock (it
+    /// returns at once when nothing is due). Links call it from their loops, waiting or not.
+    pub fn tick(&mut self, sim: &Simulation) {
+        // Once per blow-up (a reset forgets it, and the next one is told again).
+        match (sim.blow_up(), self.blow_up_told) {
+            (Some(b), false) => {
+                self.status.event(&format!("marine-sitl: {b}"));
+                self.blow_up_told = true;
+            }
+            (None, true) => self.blow_up_told = false,
+            _ => {}
+        }
+        if let Some(g) = self.gcs.as_mut() {
+            g.tick(sim, &mut self.status, self.tlog.as_mut());
+        }
+        if let Some(e) = self.tlog.as_mut().and_then(|t| t.error.take()) {
+            self.status
+                .event(&format!("telemetry log: {e}; no more frames are logged"));
+        }
+    }
+
+    /// After the simulation advanced: a log row if one is due, a flush every second.
+    pub fn after_step(&mut self, sim: &Simulation) -> Result<(), CliError> {
+        self.tick(sim);
+        self.status.fault_events(sim);
+        if let Some(view) = self.foxglove.as_mut() {
+            view.publish(sim);
+        }
+        if let Some((w, path)) = self.log.as_mut() {
+            let io = |source| CliError::Io {
+                path: path.clone(),
+                source,
+            };
+            if sim.time_us < self.next_log_us.saturating_sub(self.log_every_us) {
+                // The vehicle was reset (a new session): log from its new start.
+                self.next_log_us = 0;
+            }
+            if sim.time_us >= self.next_log_us {
+                w.write_row(sim).map_err(io)?;
+                self.next_log_us = sim.time_us + self.log_every_us;
+            }
+            if self.last_flush.elapsed() > Duration::from_secs(1) {
+                w.flush().map_err(io)?;
+                self.last_flush = Instant::now();
+            }
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> Result<(), CliError> {
+        if let Some((w, path)) = self.log.as_mut() {
+            w.flush().map_err(|source| CliError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        }
+        if let Some(view) = self.foxglove.take() {
+            view.finish()?;
+        }
+        if let Some(t) = self.tlog.as_mut() {
+            t.finish()?;
+            self.status
+                .event(&format!("telemetry log: {} frames", t.frames()));
+        }
+        self.status.event("");
+        Ok(())
+    }
+}
+
+/// Loads the vehicle and prepares the simulation and outputs every link uses.
+pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
+    let (vehicle, sea, scenario_faults) = load_placed(
+        &args.vehicle,
+        args.start.as_deref(),
+        args.current.as_deref(),
+        &args.sea,
+    )?;
+    let mavlink = args.link.starts_with("mavlink:");
+    let plan = fault_plan(&args.fault, scenario_faults, &vehicle, args.seed, |f| {
+        (f.is_sensor() && !mavlink).then_some(
+            "sensor faults act on the MAVLink HIL link's sensors (--link mavlink:…); over the \
+             JSON link ArduPilot makes its own GPS, compass and barometer from the pose (its \
+             SIM_ parameters fault those)",
+        )
+    })?;
+    let mut sim = Simulation::new(vehicle, (args.dt * 1e6).round() as u64);
+    sim.set_faults(plan);
+    let calm = sea.is_calm();
+    let described = sea.describe();
+    sim.set_sea(sea);
+    let mut outputs = RunOutputs::new(args, &sim)?;
+    if !calm {
+        outputs.status.event(&format!("sea: {described}"));
+    }
+    Ok((sim, outputs))
+}
