@@ -14,6 +14,7 @@ pub mod decimal;
 pub mod faults;
 #[doc(hidden)]
 pub mod fuzz_harness;
+pub mod launch;
 pub mod link;
 pub mod math;
 pub mod output;

@@ -60,6 +60,35 @@ pub struct Vehicle {
     pub px4_controls: Vec<ControlMap>,
     pub px4_airframe: Option<u32>,
     pub sensors: SensorsSection,
+    /// How `launch` starts each autopilot for this vehicle.
+    pub autopilots: AutopilotSetups,
+}
+
+/// What the interop matrix proved for starting each autopilot with a vehicle (its file's
+/// `[ardupilot]` and `[px4]` sections); `launch` reads it, the simulation never does.
+#[derive(Debug, Clone, Default)]
+pub struct AutopilotSetups {
+    pub ardupilot: Option<ArduPilotSetup>,
+    pub px4: Option<Px4Setup>,
+}
+
+#[derive(Debug, Clone)]
+pub struct ArduPilotSetup {
+    pub binary: crate::config::schema::ArduPilotBinary,
+    /// As `sim_vehicle.py -f` names it; empty if the file does not say.
+    pub frame: String,
+    /// ArduPilot's own default parameter files (`Tools/autotest/default_params/…`), in order.
+    pub defaults: Vec<String>,
+    /// Ours, after them (on disk or built in: read with `catalogue::read`).
+    pub params: Vec<std::path::PathBuf>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Px4Setup {
+    /// SYS_AUTOSTART.
+    pub airframe: u32,
+    /// `export PX4_PARAM_NAME=VALUE` files (on disk or built in).
+    pub params: Vec<std::path::PathBuf>,
 }
 
 /// What the actuators are given for one step: the commands they act on (after any fault),

@@ -18,6 +18,9 @@ pub enum CliError {
     },
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
+    /// `launch`: the autopilot or the run failed (already worded, with its last lines).
+    #[error("{0}")]
+    Launch(String),
     /// The simulation stopped on a state that was not finite or was exploding.
     #[error("{0}")]
     BlowUp(Box<crate::blow_up::BlowUp>),

@@ -3,8 +3,10 @@
 mod bench;
 mod check;
 mod error;
+mod launch;
 mod load;
 mod run;
+mod setup;
 mod simulate;
 pub use check::report as check_report;
 pub use error::CliError;
@@ -19,8 +21,10 @@ use std::path::PathBuf;
     version,
     about = "Software-in-the-loop simulator for ASVs, AUVs, ROVs and wheeled robots",
     long_about = "Software-in-the-loop simulator for ASVs, AUVs, ROVs and wheeled robots.\n\n\
-                  A vehicle is one TOML file (see params/vehicles/). `simulate` runs it open loop \
-                  as fast as possible; `check` validates a file and prints what follows from it."
+                  A vehicle is one TOML file, or a catalogue name (bluerov2, otter, …). `launch` \
+                  brings up the simulator and the autopilot together; `simulate` runs a vehicle \
+                  open loop as fast as possible; `check` validates a file and prints what follows \
+                  from it."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -29,6 +33,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Bring up the whole SITL: the simulator, then the autopilot the vehicle file names
+    /// (ArduPilot or PX4) with the parameters proven for it; print where to connect once it is
+    /// ready; stop everything on Ctrl-C. `launch bluerov2` works from any directory.
+    Launch(launch::LaunchArgs),
+    /// Find an autopilot build (ArduPilot's or PX4's SITL) and remember it for `launch`.
+    Setup(setup::SetupArgs),
     /// Run a vehicle open loop, as fast as possible, and write or summarise its trajectory.
     Simulate(simulate::SimulateArgs),
     /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002, or PX4 /
@@ -49,6 +59,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Simulate(args) => simulate::run(args),
         Command::Check { vehicle } => check::run(&vehicle),
         Command::Run(args) => run::run(args),
+        Command::Launch(args) => launch::run(args),
+        Command::Setup(args) => setup::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

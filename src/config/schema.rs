@@ -33,8 +33,8 @@ pub struct VehicleFile {
     pub battery: Option<BatterySection>,
     /// Wind on the topsides (surface craft), for a scenario's wind.
     pub wind: Option<WindSection>,
-    /// Servo channel map for ArduPilot's JSON backend.
-    pub ardupilot: Option<ChannelMapSection>,
+    /// Servo channel map for ArduPilot's JSON backend, and how `launch` starts ArduPilot.
+    pub ardupilot: Option<ArduPilotSection>,
     /// Servo channel map for PWM over MAVLink (SERVO_OUTPUT_RAW); defaults to `[ardupilot]`.
     pub mavlink_pwm: Option<ChannelMapSection>,
     /// PX4 HIL_ACTUATOR_CONTROLS index map.
@@ -368,6 +368,50 @@ pub struct ChannelMapSection {
     pub channels: Vec<ChannelSection>,
 }
 
+/// `[ardupilot]`: the servo map, and what the interop matrix proved for starting ArduPilot
+/// with this vehicle (`launch`): the binary, the frame, ArduPilot's own default parameter
+/// files and ours after them.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArduPilotSection {
+    pub channels: Vec<ChannelSection>,
+    /// `ardusub` or `ardurover` (in ArduPilot's `build/sitl/bin/`).
+    pub binary: Option<ArduPilotBinary>,
+    /// The frame, as `sim_vehicle.py -f` names it (`vectored_6dof`, `motorboat-skid`): shown by
+    /// `launch` and recorded in run.json; the parameter files are what set it.
+    pub frame: Option<String>,
+    /// ArduPilot's own default parameter files (its `Tools/autotest/default_params/`), in order.
+    #[serde(default)]
+    pub defaults: Vec<String>,
+    /// Our parameter files, relative to this vehicle file, after ArduPilot's.
+    #[serde(default)]
+    pub params: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArduPilotBinary {
+    Ardusub,
+    Ardurover,
+}
+
+impl ArduPilotBinary {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ArduPilotBinary::Ardusub => "ardusub",
+            ArduPilotBinary::Ardurover => "ardurover",
+        }
+    }
+
+    /// The vehicle as ArduPilot's users name it.
+    pub fn label(self) -> &'static str {
+        match self {
+            ArduPilotBinary::Ardusub => "ArduSub",
+            ArduPilotBinary::Ardurover => "ArduPilot Rover",
+        }
+    }
+}
+
 /// One servo output channel (1-based, as ArduPilot's SERVOn) driving one actuator.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -389,6 +433,10 @@ pub struct Px4Section {
     /// The PX4 airframe (SYS_AUTOSTART) this map matches.
     pub airframe: Option<u32>,
     pub controls: Vec<Px4ControlSection>,
+    /// Parameter overrides for that airframe, relative to this vehicle file: `export
+    /// PX4_PARAM_NAME=VALUE` lines, which `launch` sets in PX4's environment.
+    #[serde(default)]
+    pub params: Vec<String>,
 }
 
 /// HIL_ACTUATOR_CONTROLS `controls[index]` (0-based) → actuator command (−1..1).

@@ -15,7 +15,9 @@ use crate::physics::wheeled::{JointDynamics, WheeledKind, WheeledRobot};
 use crate::physics::wind_load::WindLoad;
 use crate::physics::{BodyState, Environment, HeaveForce, MarineBody, Restoring};
 use crate::start::{initial_from_file, FilePose, StartError};
-use crate::vehicle::{ChannelMap, ControlMap, Dynamics, Vehicle};
+use crate::vehicle::{
+    ArduPilotSetup, AutopilotSetups, ChannelMap, ControlMap, Dynamics, Px4Setup, Vehicle,
+};
 use nalgebra::{Matrix3, Matrix6, Unit, Vector3, Vector6};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -240,11 +242,11 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         ));
     }
     let ardupilot_channels = match &file.ardupilot {
-        Some(m) => build_channels(&c, "ardupilot", m, &index, &actuators)?,
+        Some(m) => build_channels(&c, "ardupilot", &m.channels, &index, &actuators)?,
         None => Vec::new(),
     };
     let mavlink_pwm_channels = match &file.mavlink_pwm {
-        Some(m) => build_channels(&c, "mavlink_pwm", m, &index, &actuators)?,
+        Some(m) => build_channels(&c, "mavlink_pwm", &m.channels, &index, &actuators)?,
         None => ardupilot_channels.clone(),
     };
     let (px4_controls, px4_airframe) = match &file.px4 {
@@ -320,6 +322,7 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
     };
 
     check_sensors(&c, &file.sensors)?;
+    let autopilots = build_autopilot_setups(&c, file, px4_airframe)?;
 
     Ok(Vehicle {
         name: file.vehicle.name.clone(),
@@ -337,7 +340,64 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         px4_controls,
         px4_airframe,
         sensors: file.sensors.clone(),
+        autopilots,
     })
+}
+
+/// How `launch` starts each autopilot for this vehicle: the `[ardupilot]` binary and parameter
+/// files, the `[px4]` airframe and its overrides. Our files must be readable (on disk or built
+/// in), so that a missing one is named here rather than when the autopilot boots without it.
+fn build_autopilot_setups(
+    c: &Checker,
+    file: &VehicleFile,
+    px4_airframe: Option<u32>,
+) -> Result<AutopilotSetups, ConfigError> {
+    let ours = |section: &str, files: &[String]| -> Result<Vec<PathBuf>, ConfigError> {
+        let mut out = Vec::with_capacity(files.len());
+        for (k, f) in files.iter().enumerate() {
+            let path = c.relative_path(f);
+            if let Err(e) = crate::catalogue::read(&path) {
+                return Err(c.invalid(
+                    &format!("{section}.params[{k}]"),
+                    format!("{}: cannot read: {e}", path.display()),
+                ));
+            }
+            out.push(path);
+        }
+        Ok(out)
+    };
+    let ardupilot = match &file.ardupilot {
+        Some(a) => match a.binary {
+            Some(binary) => Some(ArduPilotSetup {
+                binary,
+                frame: a.frame.clone().unwrap_or_default(),
+                defaults: a.defaults.clone(),
+                params: ours("ardupilot", &a.params)?,
+            }),
+            None if !a.defaults.is_empty() || !a.params.is_empty() || a.frame.is_some() => {
+                return Err(c.invalid(
+                    "ardupilot.binary",
+                    "parameter files or a frame without the binary they are for: give `binary = \"ardusub\"` or `\"ardurover\"`",
+                ))
+            }
+            None => None,
+        },
+        None => None,
+    };
+    let px4 = match (&file.px4, px4_airframe) {
+        (Some(p), Some(airframe)) => Some(Px4Setup {
+            airframe,
+            params: ours("px4", &p.params)?,
+        }),
+        (Some(p), None) if !p.params.is_empty() => {
+            return Err(c.invalid(
+                "px4.airframe",
+                "parameter overrides without the airframe they are for",
+            ))
+        }
+        _ => None,
+    };
+    Ok(AutopilotSetups { ardupilot, px4 })
 }
 
 fn build_body(
@@ -835,12 +895,12 @@ fn build_fin(
 fn build_channels(
     c: &Checker,
     section: &str,
-    m: &ChannelMapSection,
+    channels: &[ChannelSection],
     index: &HashMap<&str, usize>,
     actuators: &[Actuator],
 ) -> Result<Vec<ChannelMap>, ConfigError> {
     let mut out: Vec<ChannelMap> = Vec::new();
-    for (k, ch) in m.channels.iter().enumerate() {
+    for (k, ch) in channels.iter().enumerate() {
         let key = format!("{section}.channels[{k}]");
         if !(1..=32).contains(&ch.channel) {
             return Err(c.invalid(

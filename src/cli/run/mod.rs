@@ -61,6 +61,14 @@ impl Server {
         }
     }
 
+    /// What a person connects to on the simulator's side (Foxglove, the truth view).
+    pub fn endpoints(&self) -> Vec<(String, String)> {
+        match &self.0 {
+            Link::ArduPilot(r) => r.out.endpoints(),
+            Link::Mavlink(r) => r.out.endpoints(),
+        }
+    }
+
     /// `launch`: the status line is not drawn until `shown` is set (the launcher's own
     /// progress line has the terminal until the vehicle is ready); event lines are printed as
     /// ever, and also appended to `events`.

@@ -93,6 +93,21 @@ impl RunOutputs {
         })
     }
 
+    /// What a person connects to on the simulator's side: (what, where).
+    pub fn endpoints(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        if let Some(addr) = self.foxglove.as_ref().and_then(FoxgloveView::live_addr) {
+            out.push((
+                "Foxglove".to_string(),
+                format!("ws://{addr}  (Open connection → Foxglove WebSocket)"),
+            ));
+        }
+        if let Some(g) = &self.gcs {
+            out.push(("truth view".to_string(), g.describe()));
+        }
+        out
+    }
+
     /// One line per fault on the timeline, after the link has said where it listens (scripts
     /// read the address from the first line).
     pub fn announce_faults(&mut self, sim: &Simulation) {
