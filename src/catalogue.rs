@@ -56,6 +56,21 @@ fn normalise(path: &Path) -> Option<PathBuf> {
     Some(out)
 }
 
+/// `file`, relative to the file `beside` (a vehicle file's tables), as a path: an absolute one
+/// as it is; beside a built-in file, a built-in path without `..` (`builtin:/params/actuators/
+/// t200.csv`, not `builtin:/params/vehicles/../actuators/t200.csv`).
+pub fn beside(beside: &Path, file: &str) -> PathBuf {
+    let p = Path::new(file);
+    if p.is_absolute() {
+        return p.to_path_buf();
+    }
+    let joined = beside.parent().unwrap_or(Path::new(".")).join(p);
+    match joined.strip_prefix(ROOT).ok().and_then(normalise) {
+        Some(rel) => Path::new(ROOT).join(rel),
+        None => joined,
+    }
+}
+
 /// The built-in path of a repository-relative one (`params/vehicles/otter.toml`).
 pub fn path(rel: &str) -> PathBuf {
     Path::new(ROOT).join(rel)
@@ -133,6 +148,14 @@ mod tests {
         assert!(builtin(&table).is_some_and(|t| t.contains("pwm")));
         assert!(builtin(&path("../outside.toml")).is_none());
         assert!(builtin(Path::new("params/vehicles/otter.toml")).is_none());
+        assert_eq!(
+            beside(&path("params/vehicles/otter.toml"), "../actuators/t200.csv"),
+            path("params/actuators/t200.csv")
+        );
+        assert_eq!(
+            beside(Path::new("my/boat.toml"), "../t200.csv"),
+            Path::new("my/../t200.csv")
+        );
     }
 
     #[test]

@@ -452,4 +452,49 @@ fn links_report(o: &mut String, v: &Vehicle) {
             );
         }
     }
+    launch_report(o, v);
+}
+
+/// What `launch` starts for each autopilot.
+fn launch_report(o: &mut String, v: &Vehicle) {
+    let files = |paths: &[std::path::PathBuf]| {
+        paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if let Some(a) = &v.autopilots.ardupilot {
+        let _ = writeln!(
+            o,
+            "
+launch --autopilot ardupilot: {}{}, --defaults {}{}{}",
+            a.binary.as_str(),
+            if a.frame.is_empty() {
+                String::new()
+            } else {
+                format!(" (frame {})", a.frame)
+            },
+            a.defaults.join(", "),
+            if a.defaults.is_empty() { "" } else { ", " },
+            files(&a.params)
+        );
+    }
+    if let Some(p) = &v.autopilots.px4 {
+        let _ = writeln!(
+            o,
+            "{}launch --autopilot px4: airframe {}{}",
+            if v.autopilots.ardupilot.is_some() {
+                ""
+            } else {
+                "\n"
+            },
+            p.airframe,
+            if p.params.is_empty() {
+                String::new()
+            } else {
+                format!(", parameters from {}", files(&p.params))
+            }
+        );
+    }
 }

@@ -79,12 +79,7 @@ impl Checker<'_> {
     }
 
     fn relative_path(&self, file: &str) -> PathBuf {
-        let p = Path::new(file);
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            self.path.parent().unwrap_or(Path::new(".")).join(p)
-        }
+        crate::catalogue::beside(&self.path, file)
     }
 }
 
