@@ -1,9 +1,11 @@
 //! The interop matrix: every vehicle file against every real autopilot frame it names,
-//! ArduPilot (ArduSub, Rover) and PX4 built from source, flown by `tools/pilot.py` as a pilot
-//! and a ground station would, and judged on marine-sitl's truth log.
+//! ArduPilot (ArduSub, Rover) and PX4 built from source, started by `marine-sitl launch` (so the
+//! launcher is what the matrix proves), flown by `tools/pilot.py` as a pilot and a ground
+//! station would, and judged on marine-sitl's truth log in the run directory.
 //!
-//! Each case: the autopilot boots on our data with the shipped parameter file
-//! (`params/ardupilot/<vehicle>.parm`, `params/px4/<vehicle>.env`), arms with its normal
+//! Each case: the autopilot boots on our data with what the vehicle file's `[ardupilot]` or
+//! `[px4]` section names (ArduPilot's default files then `params/ardupilot/<vehicle>.parm`;
+//! the airframe and `params/px4/<vehicle>.env`), is ready when launch says so, arms with its normal
 //! checks, and in its manual mode moves the vehicle the way each stick asks; the ROVs hold
 //! depth in ALT_HOLD and stay level driving forward in STABILIZE; the boats and rovers fly a
 //! 35 m square mission in AUTO to the end.
@@ -42,7 +44,8 @@ struct Case {
     vehicle: &'static str,
     frame: &'static str,
     autopilot: Autopilot,
-    /// ArduPilot's own default parameter files that come before ours.
+    /// ArduPilot's own default parameter files before ours: what the vehicle file's
+    /// `[ardupilot] defaults` must say (launch reads them from there).
     defaults: &'static [&'static str],
     /// The mode the autopilot arms in and the sticks are flown in: its manual mode, or where
     /// its manual mode has no heading hold that the frame's mixing needs, its stabilised one.
@@ -68,14 +71,34 @@ struct Case {
     scenario: Option<&'static str>,
 }
 
-/// Kills its processes when the case ends, however it ends.
-struct Processes(Vec<Child>);
+/// `launch`, interrupted (SIGINT, as Ctrl-C) when the case ends however it ends; it stops the
+/// autopilot and the simulator itself.
+struct Launched(Child);
 
-impl Drop for Processes {
+impl Launched {
+    /// SIGINT, and its exit status once it has stopped everything.
+    fn stop(&mut self) -> Option<std::process::ExitStatus> {
+        // SAFETY: kill has no memory effects.
+        unsafe {
+            libc::kill(self.0.id() as i32, libc::SIGINT);
+        }
+        let deadline = Instant::now() + Duration::from_secs(15);
+        while Instant::now() < deadline {
+            if let Ok(Some(s)) = self.0.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+        None
+    }
+}
+
+impl Drop for Launched {
     fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
+        if let Ok(None) = self.0.try_wait() {
+            self.stop();
         }
     }
 }
@@ -216,17 +239,6 @@ fn px4_dir() -> Option<PathBuf> {
     dir.join("bin/px4").exists().then_some(dir)
 }
 
-fn wait_for_tcp(port: u16, what: &str) {
-    let start = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "{what} did not open TCP {port}"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
-}
-
 /// The pilot's plan for a case: stick phases with rests between, the ROVs' modes, the
 /// mission first (it starts from home, facing north).
 fn plan(case: &Case) -> Vec<String> {
@@ -296,7 +308,6 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     let vehicle_path = repo().join("params/vehicles").join(case.vehicle);
     let vehicle = load(case.vehicle);
     let home = vehicle.home;
-    let stem = case.vehicle.trim_end_matches(".toml");
     let available = match case.autopilot {
         Autopilot::ArduSub | Autopilot::Rover => ardupilot_dir().is_some(),
         Autopilot::Px4 { .. } => px4_dir().is_some(),
@@ -317,161 +328,103 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     ));
     let _ = std::fs::remove_dir_all(&scratch);
     std::fs::create_dir_all(&scratch).unwrap();
-    let truth_path = scratch.join("truth.csv");
-    let sim_log = std::fs::File::create(scratch.join("sim.log")).unwrap();
-    let ap_log = std::fs::File::create(scratch.join("autopilot.log")).unwrap();
+    let run_dir = scratch.join("run");
+    let truth_path = run_dir.join("truth.csv");
+    let launch_log = std::fs::File::create(scratch.join("launch.log")).unwrap();
 
-    let mut sim_args: Vec<String> = vec![
-        "run".into(),
+    let mut launch_args: Vec<String> = vec![
+        "launch".into(),
         vehicle_path.display().to_string(),
-        "--quiet".into(),
-        "--log".into(),
-        truth_path.display().to_string(),
-        "--log-every".into(),
-        "0.05".into(),
+        "--instance".into(),
+        instance.to_string(),
+        "--run-dir".into(),
+        run_dir.display().to_string(),
+        // A case that never gets there fails rather than waiting for ever.
+        "--ready-timeout".into(),
+        "180".into(),
     ];
     if let Some(start) = case.start {
-        sim_args.extend(["--start".into(), start.into()]);
+        launch_args.push(format!("--start={start}"));
     }
     if let Some(file) = case.scenario {
-        sim_args.extend([
+        launch_args.extend([
             "--scenario".into(),
             repo().join("scenarios").join(file).display().to_string(),
         ]);
     }
     if case.dvl_hold {
-        sim_args.extend([
-            "--current".into(),
-            "0.2,90".into(),
-            "--ardupilot-mavlink".into(),
-            format!("tcp:127.0.0.1:{}", 5762 + 10 * instance),
-        ]);
+        launch_args.extend(["--dvl".into(), "--current".into(), "0.2,90".into()]);
     }
-    let (autopilot_cmd, connect, pilot_kind) = match case.autopilot {
+    let (connect, pilot_kind) = match case.autopilot {
         Autopilot::ArduSub | Autopilot::Rover => {
-            let Some(ap) = ardupilot_dir() else {
-                eprintln!(
-                    "skipped {} / {}: set ARDUPILOT_DIR to an ArduPilot tree built for SITL",
-                    case.vehicle, case.frame
-                );
-                return Vec::new();
-            };
-            sim_args.extend(["--instance".into(), instance.to_string()]);
-            let bin = if case.autopilot == Autopilot::ArduSub {
-                "ardusub"
-            } else {
-                "ardurover"
-            };
-            let mut defaults: Vec<String> = case
-                .defaults
-                .iter()
-                .map(|d| {
-                    ap.join("Tools/autotest/default_params")
-                        .join(d)
-                        .display()
-                        .to_string()
-                })
-                .collect();
-            defaults.push(
-                repo()
-                    .join("params/ardupilot")
-                    .join(format!("{stem}.parm"))
-                    .display()
-                    .to_string(),
+            let setup = vehicle.autopilots.ardupilot.as_ref();
+            assert_eq!(
+                setup.map(|a| a.defaults.clone()),
+                Some(case.defaults.iter().map(|d| d.to_string()).collect()),
+                "{}: the vehicle file's [ardupilot] defaults",
+                case.vehicle
             );
-            if case.dvl_hold {
-                defaults.push(
-                    repo()
-                        .join("params/ardupilot/sub-dvl-ugps.parm")
-                        .display()
-                        .to_string(),
-                );
-            }
-            let mut cmd = Command::new(ap.join("build/sitl/bin").join(bin));
-            cmd.args([
-                "-w",
-                "--model",
-                "JSON:127.0.0.1",
-                "--speedup",
-                SPEEDUP,
-                "-I",
-                &instance.to_string(),
-                "--home",
-                &format!("{},{},{},0", home.lat_deg, home.lon_deg, home.alt_m),
-                "--defaults",
-                &defaults.join(","),
-                "--serial0",
-                "tcp:0",
+            launch_args.extend([
+                "--autopilot".into(),
+                "ardupilot".into(),
+                "--speedup".into(),
+                SPEEDUP.into(),
             ]);
             let kind = if case.autopilot == Autopilot::ArduSub {
                 "ardusub"
             } else {
                 "rover"
             };
-            (cmd, format!("tcp:127.0.0.1:{}", 5760 + 10 * instance), kind)
+            (format!("tcp:127.0.0.1:{}", 5760 + 10 * instance), kind)
         }
         Autopilot::Px4 { airframe } => {
-            let Some(px4) = px4_dir() else {
-                eprintln!(
-                    "skipped {} / {}: set PX4_BUILD_DIR to …/build/px4_sitl_default",
-                    case.vehicle, case.frame
-                );
-                return Vec::new();
-            };
-            // Real time × SPEEDUP rather than lockstep: in lockstep PX4 runs as fast as we
-            // answer, and a ground station paced by the wall clock would look lost to it.
-            sim_args.extend([
-                "--link".into(),
-                format!("mavlink:tcpin:127.0.0.1:{}", 4560 + instance),
+            assert_eq!(
+                vehicle.autopilots.px4.as_ref().map(|p| p.airframe),
+                Some(airframe),
+                "the vehicle file's [px4] airframe"
+            );
+            launch_args.extend([
+                "--autopilot".into(),
+                "px4".into(),
+                // Real time × PX4_SPEEDUP rather than lockstep: in lockstep PX4 runs as fast
+                // as we answer, and a ground station paced by the wall clock would look lost
+                // to it.
                 "--speedup".into(),
                 PX4_SPEEDUP.into(),
+                // The pilot is a Python process on a shared machine: give its sticks 2 s of
+                // PX4 time, not 0.5, before PX4 calls the radio lost (a harness setting, not
+                // the vehicle's: params/px4/ leaves it alone).
+                "--param".into(),
+                "COM_RC_LOSS_T=2".into(),
             ]);
-            let mut cmd = Command::new(px4.join("bin/px4"));
-            // The pilot is a Python process on a shared machine: give its sticks 2 s of PX4
-            // time, not 0.5, before PX4 calls the radio lost (a harness setting, not the
-            // vehicle's: params/px4/ leaves it alone).
-            cmd.env("PX4_PARAM_COM_RC_LOSS_T", "2");
-            cmd.env("PX4_SYS_AUTOSTART", airframe.to_string())
-                .env("PX4_SIM_HOST_ADDR", "127.0.0.1")
-                .env("PX4_HOME_LAT", home.lat_deg.to_string())
-                .env("PX4_HOME_LON", home.lon_deg.to_string())
-                .env("PX4_HOME_ALT", home.alt_m.to_string())
-                .args(["-i", &instance.to_string(), "-d", "-w"])
-                .arg(scratch.join("px4"))
-                .arg(px4.join("etc"));
-            // params/px4/<vehicle>.env: `export PX4_PARAM_NAME=VALUE` lines, PX4's own way
-            // of overriding parameters at boot (over the airframe's defaults).
-            let params = repo().join("params/px4").join(format!("{stem}.env"));
-            for line in std::fs::read_to_string(&params).unwrap_or_default().lines() {
-                if let Some((name, value)) = line
-                    .trim()
-                    .strip_prefix("export ")
-                    .and_then(|l| l.split_once('='))
-                {
-                    cmd.env(name, value);
-                }
-            }
-            (cmd, format!("udpout:127.0.0.1:{}", 18570 + instance), "px4")
+            (format!("udpout:127.0.0.1:{}", 18570 + instance), "px4")
         }
     };
-    let sim = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
-        .args(&sim_args)
-        .stdout(Stdio::null())
-        .stderr(sim_log)
-        .spawn()
-        .unwrap();
-    let mut procs = Processes(vec![sim]);
-    std::thread::sleep(Duration::from_millis(300));
-    let mut autopilot_cmd = autopilot_cmd;
-    let autopilot = autopilot_cmd
-        .current_dir(&scratch)
-        .stdout(ap_log.try_clone().unwrap())
-        .stderr(ap_log)
-        .spawn()
-        .unwrap();
-    procs.0.push(autopilot);
-    if pilot_kind != "px4" {
-        wait_for_tcp(5760 + 10 * instance, "the autopilot");
+    let mut launch = Launched(
+        Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+            .args(&launch_args)
+            .stdout(Stdio::piped())
+            .stderr(launch_log)
+            .spawn()
+            .unwrap(),
+    );
+    // The pilot starts when launch says the vehicle is ready (its pre-arm checks pass).
+    let ready = {
+        use std::io::BufRead;
+        let stdout = launch.0.stdout.take().unwrap();
+        let mut lines = std::io::BufReader::new(stdout).lines();
+        let first = lines.next().and_then(Result::ok).unwrap_or_default();
+        // The rest (the endpoints) is read and dropped on a thread of its own.
+        std::thread::spawn(move || lines.for_each(drop));
+        first
+    };
+    if !ready.starts_with("ready after") {
+        drop(launch);
+        let log = std::fs::read_to_string(scratch.join("launch.log")).unwrap_or_default();
+        panic!(
+            "{} / {}: launch was never ready:\n{log}",
+            case.vehicle, case.frame
+        );
     }
 
     let mut pilot = Command::new("python3");
@@ -513,11 +466,30 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     pilot.args(plan(case));
     let out = pilot.output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
-    drop(procs);
+    // Stopped as a user would (Ctrl-C): everything launch started goes with it.
+    let stopped = launch.stop();
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("run.json")).unwrap()).unwrap();
+    let autopilot_pid = record["processes"][0]["pid"].as_i64().unwrap_or(0) as i32;
+    // SAFETY: signal 0 only asks whether the process exists.
+    let left = autopilot_pid != 0 && unsafe { libc::kill(autopilot_pid, 0) == 0 };
     let flight = Flight::parse(&text);
     let truth = Truth::read(&truth_path);
 
     let mut rows = vec![Row::new(
+        "launch: ready, then stopped",
+        ready.starts_with("ready after") && stopped.is_some_and(|s| s.success()) && !left,
+        format!(
+            "{}; stopped by SIGINT: {}",
+            ready.trim_end_matches(':'),
+            match (stopped, left) {
+                (_, true) => "the autopilot was left running".to_string(),
+                (Some(s), false) => format!("{s}, nothing left"),
+                (None, false) => "launch did not exit in 15 s".to_string(),
+            }
+        ),
+    )];
+    rows.push(Row::new(
         "boots, arms",
         text.contains("\narmed ") || text.starts_with("armed "),
         text.lines()
@@ -529,7 +501,7 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
                 )
             })
             .unwrap_or_else(|| "never armed".into()),
-    )];
+    ));
     for stick in case.sticks {
         let mode = if case.offboard {
             "OFFBOARD"
@@ -563,7 +535,11 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             case.frame,
             String::from_utf8_lossy(&out.stderr)
         );
-        for log in ["sim.log", "autopilot.log"] {
+        let autopilot_log = match case.autopilot {
+            Autopilot::Px4 { .. } => "run/px4/output.log",
+            _ => "run/ardupilot/output.log",
+        };
+        for log in ["launch.log", "run/simulator.log", autopilot_log] {
             let s = std::fs::read_to_string(scratch.join(log)).unwrap_or_default();
             let tail: Vec<&str> = s.lines().rev().take(15).collect();
             eprintln!("--- {log} (last lines):");
