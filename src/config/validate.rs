@@ -79,7 +79,7 @@ impl Checker<'_> {
     }
 
     fn relative_path(&self, file: &str) -> PathBuf {
-        crate::catalogue::beside(&self.path, file)
+        crate::catalogue::beside(self.path, file)
     }
 }
 
