@@ -56,12 +56,12 @@ fn normalise(path: &Path) -> Option<PathBuf> {
     Some(out)
 }
 
-/// `file`, relative to the file `beside` (a vehicle file's tables), as a path: an absolute one
-/// as it is; beside a built-in file, a built-in path without `..` (`builtin:/params/actuators/
+/// `file`, relative to the file `beside` (a vehicle file's tables), as a path: an absolute or
+/// built-in one as it is; beside a built-in file, a built-in path without `..` (`builtin:/params/actuators/
 /// t200.csv`, not `builtin:/params/vehicles/../actuators/t200.csv`).
 pub fn beside(beside: &Path, file: &str) -> PathBuf {
     let p = Path::new(file);
-    if p.is_absolute() {
+    if p.is_absolute() || p.starts_with(ROOT) {
         return p.to_path_buf();
     }
     let joined = beside.parent().unwrap_or(Path::new(".")).join(p);

@@ -76,7 +76,8 @@ pub enum ActuatorModel {
 pub struct TableThrusterSection {
     /// Direction of positive thrust, body axes (normalised on load).
     pub direction: [f64; 3],
-    /// The table, relative to this vehicle file (columns as in `params/actuators/t200.csv`).
+    /// The table, relative to this vehicle file (columns as in `params/actuators/t200.csv`);
+    /// by default Blue Robotics' T200 table built into the binary, wherever the file is.
     #[serde(default = "default_t200_table")]
     pub table: String,
     /// Battery voltage when no battery is modelled (V).
@@ -85,7 +86,7 @@ pub struct TableThrusterSection {
 }
 
 fn default_t200_table() -> String {
-    "../actuators/t200.csv".to_string()
+    format!("{}/params/actuators/t200.csv", crate::catalogue::ROOT)
 }
 fn default_voltage() -> f64 {
     16.0

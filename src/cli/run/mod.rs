@@ -90,10 +90,22 @@ impl Server {
     }
 }
 
-/// `marine-sitl run`: open the link, serve until interrupted or `--exit-after`.
+/// `marine-sitl run`: open the link, serve until Ctrl-C, SIGTERM or `--exit-after`; then close
+/// the outputs (the truth log and telemetry log flushed, a recording finished) and exit 0. A
+/// second Ctrl-C ends it at once.
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    let server = open(&args)?;
     let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let registered = signal_hook::flag::register_conditional_shutdown(sig, 1, stop.clone())
+            .and_then(|_| signal_hook::flag::register(sig, stop.clone()));
+        if let Err(source) = registered {
+            return Err(CliError::Io {
+                path: "signal handler".into(),
+                source,
+            });
+        }
+    }
+    let server = open(&args)?;
     if let Some(limit) = args.exit_after {
         let flag = stop.clone();
         std::thread::spawn(move || {
