@@ -7,25 +7,7 @@ mod common;
 use common::*;
 #[path = "common/docs.rs"]
 mod docs_runner;
-use docs_runner::{blocks, commands, run_page, Kind, Needs, KNOWN_INFO};
-
-/// The pages, each with its test below.
-const PAGES: &[&str] = &[
-    "README.md",
-    "docs/getting-started.md",
-    "docs/launch.md",
-    "docs/vehicles.md",
-    "docs/ardupilot.md",
-    "docs/px4.md",
-    "docs/scripts.md",
-    "docs/seeing.md",
-    "docs/sea-and-faults.md",
-    "docs/navigation.md",
-    "docs/speed.md",
-    "docs/robustness.md",
-    "docs/physics.md",
-    "docs/protocols.md",
-];
+use docs_runner::{blocks, commands, run_page, Kind, Needs, KNOWN_INFO, PAGES};
 
 #[test]
 fn every_page_is_run_and_every_block_says_how() {
@@ -38,7 +20,10 @@ fn every_page_is_run_and_every_block_says_how() {
         .collect();
     pages.push("README.md".into());
     for p in &pages {
-        assert!(PAGES.contains(&p.as_str()), "{p} is not in tests/docs.rs's PAGES");
+        assert!(
+            PAGES.contains(&p.as_str()),
+            "{p} is not in tests/common/docs.rs's PAGES, nor tested here"
+        );
     }
     for page in PAGES {
         for b in blocks(&repo().join(page)) {
@@ -52,10 +37,17 @@ fn every_page_is_run_and_every_block_says_how() {
             // A command that starts an autopilot is marked as needing it.
             if b.needs == Needs::Nothing && matches!(b.kind, Kind::Script | Kind::Server) {
                 for c in commands(&b.text) {
-                    let launches = c.contains("marine-sitl launch") && !c.contains("--autopilot none");
-                    let autopilot = ["ardusub", "ardurover", "bin/px4", "ARDUPILOT_DIR", "PX4_BUILD_DIR"]
-                        .iter()
-                        .any(|w| c.contains(w));
+                    let launches =
+                        c.contains("marine-sitl launch") && !c.contains("--autopilot none");
+                    let autopilot = [
+                        "ardusub",
+                        "ardurover",
+                        "bin/px4",
+                        "ARDUPILOT_DIR",
+                        "PX4_BUILD_DIR",
+                    ]
+                    .iter()
+                    .any(|w| c.contains(w));
                     assert!(
                         !launches && !autopilot,
                         "{}:{}: `{c}` needs an autopilot: mark the block `sh ardupilot` or `sh px4`",
@@ -72,10 +64,16 @@ fn every_page_is_run_and_every_block_says_how() {
 fn readme_is_a_newcomers_page() {
     let text = std::fs::read_to_string(repo().join("README.md")).unwrap();
     let lines = text.lines().count();
-    assert!(lines <= 200, "README.md has {lines} lines: the guide goes in docs/");
+    assert!(
+        lines <= 200,
+        "README.md has {lines} lines: the guide goes in docs/"
+    );
     // Its map names every chapter.
     for page in PAGES.iter().filter(|p| p.starts_with("docs/")) {
-        assert!(text.contains(&format!("]({page})")), "README.md's map has no link to {page}");
+        assert!(
+            text.contains(&format!("]({page})")),
+            "README.md's map has no link to {page}"
+        );
     }
 }
 
@@ -94,7 +92,10 @@ fn links_between_pages_and_images_exist() {
                 continue;
             }
             let file = target.split('#').next().unwrap();
-            assert!(dir.join(file).exists(), "{page}: the link `{target}` goes nowhere");
+            assert!(
+                dir.join(file).exists(),
+                "{page}: the link `{target}` goes nowhere"
+            );
         }
     }
 }
@@ -105,10 +106,11 @@ macro_rules! page_test {
     ($name:ident, $page:expr, $blocks:expr) => {
         #[test]
         fn $name() {
-            let ran = run_page($page, Needs::Nothing);
+            let ran: usize = run_page($page, Needs::Nothing);
+            let expected: usize = $blocks;
             let skipped = !docs_runner::python_tools();
             assert!(
-                ran == $blocks || (skipped && ran < $blocks),
+                ran == expected || (skipped && ran < expected),
                 "{}: {ran} blocks ran, {} expected",
                 $page,
                 $blocks

@@ -17,6 +17,8 @@
 
 mod common;
 use common::*;
+#[path = "common/docs.rs"]
+mod docs_runner;
 use marine_sitl::math::{GeoPoint, LocalFrame};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -1201,4 +1203,34 @@ fn px4_uuv_1022_bluerov2_heavy() {
     case.start = Some("0,0,5");
     case.offboard = true;
     matrix(case, 17);
+}
+
+/// The commands of README.md and docs/ that need ArduPilot (`sh ardupilot` blocks: launch,
+/// setup, ArduPilot by hand, the pilot), run as the page shows them: the docs cannot drift from
+/// what the real autopilot does.
+#[test]
+fn docs_commands_that_need_ardupilot() {
+    if ardupilot_dir().is_none() {
+        eprintln!("skipped the docs' ArduPilot commands: set ARDUPILOT_DIR to an ArduPilot tree built for SITL");
+        return;
+    }
+    let ran: usize = docs_runner::PAGES
+        .iter()
+        .map(|p| docs_runner::run_page(p, docs_runner::Needs::ArduPilot))
+        .sum();
+    println!("INTEROP|docs|ArduPilot|the pages' commands|PASS|{ran} blocks ran as written");
+}
+
+/// The same for PX4 (`sh px4` blocks).
+#[test]
+fn docs_commands_that_need_px4() {
+    if px4_dir().is_none() {
+        eprintln!("skipped the docs' PX4 commands: set PX4_BUILD_DIR to …/build/px4_sitl_default");
+        return;
+    }
+    let ran: usize = docs_runner::PAGES
+        .iter()
+        .map(|p| docs_runner::run_page(p, docs_runner::Needs::Px4))
+        .sum();
+    println!("INTEROP|docs|PX4|the pages' commands|PASS|{ran} blocks ran as written");
 }

@@ -3,8 +3,8 @@
 //! ratios). The timed pieces are `crate::bench`'s, which the criterion benchmarks in
 //! `benches/` time too. Build with `--release`.
 
+use super::error::CliError;
 use super::load::load_vehicle;
-use super::CliError;
 use crate::bench::floor::floor;
 use crate::bench::loopback::{Echo, ScriptedArduPilot, ScriptedPx4};
 use crate::bench::{

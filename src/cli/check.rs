@@ -1,7 +1,7 @@
 //! `marine-sitl check`: validate a vehicle file and print what follows from it.
 
+use super::error::CliError;
 use super::load::load_vehicle;
-use super::CliError;
 use crate::actuators::allocation::allocation_matrix;
 use crate::config::schema::VehicleKind;
 use crate::math::quat_to_matrix;

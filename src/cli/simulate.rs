@@ -1,6 +1,6 @@
 //! `marine-sitl simulate`: open loop, as fast as possible.
 
-use super::CliError;
+use super::error::CliError;
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
 use crate::stability::{recommended_dt, step_text};

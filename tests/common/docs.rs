@@ -19,6 +19,8 @@
 //! being the binary under test; the blocks of one page run in order in the same directory, as
 //! a reader would type them.
 
+#![allow(dead_code)] // each test binary that includes it uses a part
+
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -26,6 +28,25 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+/// The pages whose commands are run: README.md and every chapter of docs/ (tests/docs.rs has a
+/// test for each, and fails on a chapter missing here).
+pub const PAGES: &[&str] = &[
+    "README.md",
+    "docs/getting-started.md",
+    "docs/launch.md",
+    "docs/vehicles.md",
+    "docs/ardupilot.md",
+    "docs/px4.md",
+    "docs/scripts.md",
+    "docs/seeing.md",
+    "docs/sea-and-faults.md",
+    "docs/navigation.md",
+    "docs/speed.md",
+    "docs/robustness.md",
+    "docs/physics.md",
+    "docs/protocols.md",
+];
 
 /// Server blocks bind the documented default ports (9002, 4560, 14560, 8765): one at a time.
 static PORTS: Mutex<()> = Mutex::new(());
@@ -140,7 +161,8 @@ pub fn commands(text: &str) -> Vec<String> {
             None => (line, false),
         };
         // A comment at the end of a line is the shell's business; keep the line whole.
-        current.push_str(body.trim_start_matches(|c: char| c.is_whitespace() && current.is_empty()));
+        current
+            .push_str(body.trim_start_matches(|c: char| c.is_whitespace() && current.is_empty()));
         if continued {
             current.push(' ');
         } else {
@@ -161,10 +183,8 @@ pub struct Scratch {
 
 impl Scratch {
     pub fn new(name: &str) -> Scratch {
-        let dir = std::env::temp_dir().join(format!(
-            "marine-sitl-docs-{name}-{}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("marine-sitl-docs-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(dir.join("docs/img")).unwrap();
         std::fs::create_dir_all(dir.join("bin")).unwrap();
@@ -173,8 +193,11 @@ impl Scratch {
         for d in ["params", "scenarios", "tools", "tests"] {
             std::os::unix::fs::symlink(repo.join(d), dir.join(d)).unwrap();
         }
-        std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_marine-sitl"), dir.join("bin/marine-sitl"))
-            .unwrap();
+        std::os::unix::fs::symlink(
+            env!("CARGO_BIN_EXE_marine-sitl"),
+            dir.join("bin/marine-sitl"),
+        )
+        .unwrap();
         let path_env = format!(
             "{}:{}",
             dir.join("bin").display(),
@@ -208,7 +231,10 @@ impl Drop for Scratch {
 
 /// Whether the Python tools' packages are there (blocks that use them are skipped otherwise).
 pub fn python_tools() -> bool {
-    super::python_modules_available(&["pymavlink", "matplotlib", "mcap"], "the docs' Python commands")
+    super::python_modules_available(
+        &["pymavlink", "matplotlib", "mcap"],
+        "the docs' Python commands",
+    )
 }
 
 /// Runs every block of `page` that needs `needs`, in order, in one scratch directory. Returns
@@ -223,7 +249,10 @@ pub fn run_page(page: &str, needs: Needs) -> usize {
             continue;
         }
         if b.text.contains("python3 tools/") && !python {
-            eprintln!("{}:{}: skipped (the Python tools' packages are not installed)", b.file, b.line);
+            eprintln!(
+                "{}:{}: skipped (the Python tools' packages are not installed)",
+                b.file, b.line
+            );
             continue;
         }
         let text = substitute(&b.text);
@@ -268,7 +297,10 @@ fn spawn(scratch: &Scratch, line: &str) -> Running {
     let output = std::sync::Arc::new(Mutex::new(String::new()));
     let (tx, rx) = mpsc::channel();
     for (stream, tx) in [
-        (Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>, Some(tx)),
+        (
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            Some(tx),
+        ),
         (Box::new(child.stderr.take().unwrap()), None),
     ] {
         let out = output.clone();
@@ -330,8 +362,19 @@ fn run_script(scratch: &Scratch, b: &Block, text: &str) {
     let mut r = spawn(scratch, &format!("set -e\n{text}"));
     match r.wait(Duration::from_secs(180)) {
         Some(s) if s.success() => {}
-        Some(s) => panic!("{}:{}: `{}` failed ({s}):\n{}", b.file, b.line, b.info, r.output()),
-        None => panic!("{}:{}: still running after 180 s:\n{}", b.file, b.line, r.output()),
+        Some(s) => panic!(
+            "{}:{}: `{}` failed ({s}):\n{}",
+            b.file,
+            b.line,
+            b.info,
+            r.output()
+        ),
+        None => panic!(
+            "{}:{}: still running after 180 s:\n{}",
+            b.file,
+            b.line,
+            r.output()
+        ),
     }
 }
 
@@ -365,7 +408,11 @@ fn run_servers(scratch: &Scratch, b: &Block, text: &str) {
         panic!("{}:{}: {what}\n{out}", b.file, b.line)
     };
     for line in commands(text) {
-        let launch = line.split_whitespace().collect::<Vec<_>>().windows(2).any(|w| w == ["marine-sitl", "launch"]);
+        let launch = line
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .windows(2)
+            .any(|w| w == ["marine-sitl", "launch"]);
         if launch {
             let r = spawn(scratch, &line);
             let deadline = Instant::now() + Duration::from_secs(240);
@@ -385,7 +432,10 @@ fn run_servers(scratch: &Scratch, b: &Block, text: &str) {
             let mut r = spawn(scratch, &line);
             if let Some(s) = r.wait(settle) {
                 servers.push(r);
-                fail(format!("`{line}` exited ({s}) instead of serving"), &servers);
+                fail(
+                    format!("`{line}` exited ({s}) instead of serving"),
+                    &servers,
+                );
             }
             servers.push(r);
         } else {
@@ -427,10 +477,13 @@ fn run_servers(scratch: &Scratch, b: &Block, text: &str) {
 fn run_console(scratch: &Scratch, b: &Block, text: &str) {
     let mut command: Option<String> = None;
     let mut expected: Vec<String> = Vec::new();
-    let mut check = |command: &str, expected: &[String]| {
+    let check = |command: &str, expected: &[String]| {
         let mut r = spawn(scratch, command);
         if r.wait(Duration::from_secs(180)).is_none() {
-            panic!("{}:{}: `{command}` still running after 180 s", b.file, b.line);
+            panic!(
+                "{}:{}: `{command}` still running after 180 s",
+                b.file, b.line
+            );
         }
         let out = r.output();
         let mut lines = out.lines().map(str::trim_end);

@@ -4,7 +4,7 @@
 use super::args::RunArgs;
 use super::outputs::{prepare, RunOutputs};
 use super::side_channel::Companion;
-use crate::cli::CliError;
+use crate::cli::error::CliError;
 use crate::link::ardupilot::{port_for_instance, ArduPilotServer, FrameKind};
 use crate::sim::Simulation;
 use std::net::SocketAddr;

@@ -3,7 +3,7 @@
 use super::args::RunArgs;
 use super::outputs::{prepare, RunOutputs};
 use super::telemetry::AUTOPILOT_STREAM;
-use crate::cli::CliError;
+use crate::cli::error::CliError;
 use crate::link::hil::{HilSession, Tap};
 use crate::link::hil_runner::{serve, ClockOptions, LinkEvent};
 use crate::link::transport::{LinkSpec, Transport};

@@ -13,7 +13,7 @@ mod telemetry;
 
 pub use args::RunArgs;
 
-use crate::cli::CliError;
+use crate::cli::error::CliError;
 use std::fs::File;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

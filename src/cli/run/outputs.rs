@@ -4,8 +4,8 @@
 use super::args::{RunArgs, FOXGLOVE_PORT};
 use super::status::StatusLine;
 use super::telemetry::{GroundStations, TlogFile};
+use crate::cli::error::CliError;
 use crate::cli::load::{fault_plan, load_placed};
-use crate::cli::CliError;
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
 use crate::view::FoxgloveView;

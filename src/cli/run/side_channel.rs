@@ -4,7 +4,7 @@
 
 use super::status::StatusLine;
 use super::telemetry::{TlogFile, SIDE_CHANNEL_STREAM};
-use crate::cli::CliError;
+use crate::cli::error::CliError;
 use crate::link::ardupilot_mavlink::SideChannel;
 use crate::link::peer_socket::{PeerAddr, PeerEvent, PeerSocket};
 use crate::sensors::SensorSuite;

@@ -4,7 +4,7 @@
 //! waits for a ground station.
 
 use super::status::StatusLine;
-use crate::cli::CliError;
+use crate::cli::error::CliError;
 use crate::link::gcs::GcsView;
 use crate::link::peer_socket::{PeerAddr, PeerEvent, PeerSocket};
 use crate::link::tlog::{Stream, Tlog};
