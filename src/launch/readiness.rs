@@ -4,8 +4,13 @@
 //! - ArduPilot (GCS_MAVLink/GCS.cpp) marks the bit *present* always, *enabled* while any arming
 //!   check is on, and *healthy* while they pass (or it is armed); with every check off it is
 //!   never enabled, and there is nothing to wait for.
-//! - PX4 (mavlink/streams/SYS_STATUS.hpp) sets only the *health* bit, when its health report
-//!   says it can arm in the current mode.
+//! - PX4 (mavlink/streams/SYS_STATUS.hpp) sets only the pre-arm bit's *health*, when its
+//!   health report says it can arm in the current mode; and it marks each sensor and
+//!   controller it has unhealthy while the health report holds an arming-check error or
+//!   warning for it. Ready: the pre-arm bit, or every enabled component healthy but the RC
+//!   receiver — the manual control a ground station or joystick gives once it connects. (The
+//!   BlueROV2 Heavy boots into Hold, where a UUV with no position cannot arm; a pilot arms it
+//!   in MANUAL once it sends MANUAL_CONTROL.)
 //!
 //! The latest `PreArm:`/`Preflight` STATUSTEXT is kept as the reason it is not ready yet;
 //! every STATUSTEXT is handed on for the run's log.
@@ -97,7 +102,12 @@ impl Readiness {
                         Some((_, _, MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA)) => {
                             !enabled || healthy
                         }
-                        _ => healthy,
+                        _ => {
+                            let unhealthy = s.onboard_control_sensors_enabled
+                                - s.onboard_control_sensors_health
+                                - MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_RC_RECEIVER;
+                            healthy || unhealthy.is_empty()
+                        }
                     };
                 }
                 MavMessage::STATUSTEXT(t) if self.is_autopilot_system(from.0) => {
@@ -269,7 +279,7 @@ mod tests {
     }
 
     #[test]
-    fn px4_is_ready_on_the_health_bit_alone() {
+    fn px4_is_ready_on_the_health_bit_or_every_component_but_rc_healthy() {
         let mut r = Readiness::new();
         r.receive(&frame(
             1,
@@ -279,9 +289,28 @@ mod tests {
                 MavType::MAV_TYPE_SURFACE_BOAT,
             ),
         ));
-        r.receive(&frame(1, 1, &sys_status(false, false)));
+        let gyro = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO;
+        let rc = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_RC_RECEIVER;
+        let status = |enabled: MavSysStatusSensor, health: MavSysStatusSensor| {
+            MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: enabled,
+                onboard_control_sensors_enabled: enabled,
+                onboard_control_sensors_health: health,
+                ..Default::default()
+            })
+        };
+        // The gyro enabled and unhealthy (an arming-check error on it): not ready.
+        r.receive(&frame(1, 1, &status(gyro | rc, rc)));
         assert_eq!(r.stage(), Stage::PreArm(None));
-        r.receive(&frame(1, 1, &sys_status(false, true)));
+        // Only the RC receiver missing (what the 1022 showed at 5 m, in Hold): ready.
+        r.receive(&frame(1, 1, &status(gyro | rc, gyro)));
+        assert_eq!(r.stage(), Stage::Ready);
+        // The pre-arm bit for the current mode says so as well.
+        r.receive(&frame(
+            1,
+            1,
+            &status(gyro, MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK),
+        ));
         assert_eq!(r.stage(), Stage::Ready);
     }
 
