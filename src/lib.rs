@@ -19,6 +19,7 @@ pub mod link;
 pub mod math;
 pub mod output;
 pub mod physics;
+pub mod pilot;
 pub mod scenario;
 pub mod sea;
 pub mod sensors;

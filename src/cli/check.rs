@@ -460,7 +460,10 @@ fn launch_report(o: &mut String, v: &Vehicle) {
     let files = |paths: &[std::path::PathBuf]| {
         paths
             .iter()
-            .map(|p| p.display().to_string())
+            .map(|p| match crate::catalogue::read(p) {
+                Ok(_) => p.display().to_string(),
+                Err(_) => format!("{} (missing: launch will refuse)", p.display()),
+            })
             .collect::<Vec<_>>()
             .join(", ")
     };

@@ -340,26 +340,15 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
 }
 
 /// How `launch` starts each autopilot for this vehicle: the `[ardupilot]` binary and parameter
-/// files, the `[px4]` airframe and its overrides. Our files must be readable (on disk or built
-/// in), so that a missing one is named here rather than when the autopilot boots without it.
+/// files, the `[px4]` airframe and its overrides. The files are read by `launch`, not here: a
+/// copy of a catalogue file elsewhere still simulates (`check` says which are missing).
 fn build_autopilot_setups(
     c: &Checker,
     file: &VehicleFile,
     px4_airframe: Option<u32>,
 ) -> Result<AutopilotSetups, ConfigError> {
-    let ours = |section: &str, files: &[String]| -> Result<Vec<PathBuf>, ConfigError> {
-        let mut out = Vec::with_capacity(files.len());
-        for (k, f) in files.iter().enumerate() {
-            let path = c.relative_path(f);
-            if let Err(e) = crate::catalogue::read(&path) {
-                return Err(c.invalid(
-                    &format!("{section}.params[{k}]"),
-                    format!("{}: cannot read: {e}", path.display()),
-                ));
-            }
-            out.push(path);
-        }
-        Ok(out)
+    let ours = |_section: &str, files: &[String]| -> Result<Vec<PathBuf>, ConfigError> {
+        Ok(files.iter().map(|f| c.relative_path(f)).collect())
     };
     let ardupilot = match &file.ardupilot {
         Some(a) => match a.binary {

@@ -254,7 +254,12 @@ pub fn ardupilot_param_files(
         files.push((d.clone(), path.display().to_string(), text));
     }
     for p in setup.params.iter().chain(extra) {
-        let text = crate::catalogue::read(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        let text = crate::catalogue::read(p).map_err(|e| {
+            format!(
+                "{}: cannot read: {e} (a parameter file the vehicle file's [ardupilot] params names)",
+                p.display()
+            )
+        })?;
         let name = p
             .file_name()
             .map_or("params.parm".into(), |n| n.to_string_lossy().into_owned());
@@ -295,7 +300,12 @@ pub fn px4_param_env(
 ) -> Result<Vec<(String, String)>, String> {
     let mut env = Vec::new();
     for p in setup.params.iter().chain(extra) {
-        let text = crate::catalogue::read(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        let text = crate::catalogue::read(p).map_err(|e| {
+            format!(
+                "{}: cannot read: {e} (a parameter file the vehicle file's [px4] params names)",
+                p.display()
+            )
+        })?;
         for (n, raw) in text.lines().enumerate() {
             let line = raw.trim();
             if line.is_empty() || line.starts_with('#') {
