@@ -1,6 +1,7 @@
 //! The interop matrix: every vehicle file against every real autopilot frame it names,
 //! ArduPilot (ArduSub, Rover) and PX4 built from source, started by `marine-sitl launch` (so the
-//! launcher is what the matrix proves), flown by `tools/pilot.py` as a pilot and a ground
+//! launcher is what the matrix proves), flown by marine-sitl's pilot (`src/pilot/`, the Rust
+//! pilot the campaigns use; `tools/pilot.py` is the same in pymavlink) as a pilot and a ground
 //! station would, and judged on marine-sitl's truth log in the run directory.
 //!
 //! Each case: the autopilot boots on our data with what the vehicle file's `[ardupilot]` or
@@ -11,12 +12,13 @@
 //! 35 m square mission in AUTO to the end.
 //!
 //! Needs `ARDUPILOT_DIR` (an ArduPilot tree with `build/sitl/bin/ardusub` and `ardurover`) and
-//! `PX4_BUILD_DIR` (`…/build/px4_sitl_default`) and pymavlink; without them a case says why and
+//! `PX4_BUILD_DIR` (`…/build/px4_sitl_default`); without them a case says why and
 //! passes without running. `tools/interop.sh` runs the whole matrix and prints its table.
 //! Loopback only; each case has its own instance number, so its own ports.
 
 mod common;
 use common::*;
+use marine_sitl::pilot::{self, Flavour, Flight, Phase, Waypoint};
 #[path = "common/docs.rs"]
 mod docs_runner;
 use marine_sitl::math::{GeoPoint, LocalFrame};
@@ -187,44 +189,6 @@ impl Truth {
     }
 }
 
-/// What the pilot printed: phases (name → start, end in s of the autopilot's clock), the
-/// mission's start and end, the waypoints it reported reached.
-#[derive(Default)]
-struct Flight {
-    phases: Vec<(String, f64, f64)>,
-    mission: Option<(f64, f64)>,
-    /// (sequence number, time) of each MISSION_ITEM_REACHED.
-    reached: Vec<(u32, f64)>,
-    ok: bool,
-}
-
-impl Flight {
-    fn parse(text: &str) -> Flight {
-        let mut f = Flight::default();
-        let mut mission_start = None;
-        for line in text.lines() {
-            let w: Vec<&str> = line.split_whitespace().collect();
-            let ms = |s: &str| s.parse::<f64>().unwrap_or(0.0) / 1000.0;
-            match w.as_slice() {
-                ["phase", name, a, b] => f.phases.push((name.to_string(), ms(a), ms(b))),
-                ["mission_start", a] => mission_start = Some(ms(a)),
-                ["mission_done", b] => f.mission = mission_start.map(|a| (a, ms(b))),
-                ["reached", seq, t] => f.reached.push((seq.parse().unwrap_or(0), ms(t))),
-                ["result", "ok"] => f.ok = true,
-                _ => {}
-            }
-        }
-        f
-    }
-
-    fn phase(&self, name: &str) -> Option<(f64, f64)> {
-        self.phases
-            .iter()
-            .find(|(n, _, _)| n == name)
-            .map(|(_, a, b)| (*a, *b))
-    }
-}
-
 /// ArduPilot's --speedup; marine-sitl's --speedup for PX4 (real time × it, not lockstep).
 const SPEEDUP: &str = "5";
 const PX4_SPEEDUP: &str = "2";
@@ -321,9 +285,6 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
         );
         return Vec::new();
     }
-    if !pymavlink_available("the interop matrix") {
-        return Vec::new();
-    }
     let scratch = std::env::temp_dir().join(format!(
         "marine-sitl-interop-{}-{instance}",
         std::process::id()
@@ -357,7 +318,7 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     if case.dvl_hold {
         launch_args.extend(["--dvl".into(), "--current".into(), "0.2,90".into()]);
     }
-    let (connect, pilot_kind) = match case.autopilot {
+    let (connect, flavour) = match case.autopilot {
         Autopilot::ArduSub | Autopilot::Rover => {
             let setup = vehicle.autopilots.ardupilot.as_ref();
             assert_eq!(
@@ -372,12 +333,12 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
                 "--speedup".into(),
                 SPEEDUP.into(),
             ]);
-            let kind = if case.autopilot == Autopilot::ArduSub {
-                "ardusub"
+            let flavour = if case.autopilot == Autopilot::ArduSub {
+                Flavour::ArduSub
             } else {
-                "rover"
+                Flavour::Rover
             };
-            (format!("tcp:127.0.0.1:{}", 5760 + 10 * instance), kind)
+            (format!("tcp:127.0.0.1:{}", 5760 + 10 * instance), flavour)
         }
         Autopilot::Px4 { airframe } => {
             assert_eq!(
@@ -393,13 +354,18 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
                 // to it.
                 "--speedup".into(),
                 PX4_SPEEDUP.into(),
-                // The pilot is a Python process on a shared machine: give its sticks 2 s of
-                // PX4 time, not 0.5, before PX4 calls the radio lost (a harness setting, not
-                // the vehicle's: params/px4/ leaves it alone).
+                // The pilot is a process on a shared machine: give its sticks 2 s of PX4 time,
+                // not 0.5, before PX4 calls the radio lost (a harness setting, not the
+                // vehicle's: params/px4/ leaves it alone).
                 "--param".into(),
                 "COM_RC_LOSS_T=2".into(),
             ]);
-            (format!("udpout:127.0.0.1:{}", 18570 + instance), "px4")
+            (
+                format!("udpout:127.0.0.1:{}", 18570 + instance),
+                Flavour::Px4 {
+                    uuv: airframe == 1022,
+                },
+            )
         }
     };
     let mut launch = Launched(
@@ -429,45 +395,45 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
         );
     }
 
-    let mut pilot = Command::new("python3");
-    pilot.arg(repo().join("tools/pilot.py")).args([
-        "--autopilot",
-        pilot_kind,
-        "--connect",
-        &connect,
-        "--mode",
-        case.manual_mode,
-        "--timeout",
-        "400",
-    ]);
-    if case.autopilot == (Autopilot::Px4 { airframe: 1022 }) {
-        pilot.arg("--px4-uuv");
-    }
-    if case.offboard {
-        pilot.arg("--offboard");
-    }
-    if case.mission {
+    let mission: Option<Vec<Waypoint>> = case.mission.then(|| {
         let frame = LocalFrame::new(home);
-        let wps: Vec<String> = SQUARE
+        SQUARE
             .iter()
             .map(|(n, e)| {
                 let p: GeoPoint = frame.ned_to_geo(&Vector3::new(*n, *e, 0.0));
-                format!("{:.8},{:.8}", p.lat_deg, p.lon_deg)
+                Waypoint {
+                    lat_deg: p.lat_deg,
+                    lon_deg: p.lon_deg,
+                }
             })
-            .collect();
-        pilot.arg(format!("--mission={}", wps.join(";")));
-        pilot.args(["--mission-first", "--mission-timeout", "400"]);
-        if case.scenario.is_some() {
-            // Arming takes 24–32 s and varies by seconds from run to run: started when armed,
-            // the mission met the seas at another phase each time (its worst track 4.6–8.4 m
-            // in six runs). At a fixed time on the autopilot's clock, which is the
-            // simulation's, it meets the same seas (6.9–7.3 m in three runs).
-            pilot.arg("--mission-at=45");
-        }
-    }
-    pilot.args(plan(case));
-    let out = pilot.output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
+            .collect()
+    });
+    let phases: Vec<Phase> = plan(case)
+        .iter()
+        .filter(|a| *a != "--phase")
+        .map(|a| Phase::parse(a).unwrap())
+        .collect();
+    let opts = pilot::Options {
+        flavour,
+        connect,
+        mode: case.manual_mode.to_string(),
+        phases,
+        mission,
+        mission_first: true,
+        // Arming takes 24–32 s and varies by seconds from run to run: started when armed, the
+        // mission met the seas at another phase each time (its worst track 4.6–8.4 m in six
+        // runs). At a fixed time on the autopilot's clock, which is the simulation's, it meets
+        // the same seas (6.9–7.3 m in three runs).
+        mission_at_s: case.scenario.is_some().then_some(45.0),
+        mission_timeout_s: 400.0,
+        offboard: case.offboard,
+        timeout: Duration::from_secs(400),
+    };
+    let mut text = String::new();
+    let flight = pilot::fly(&opts, &mut |line| {
+        text.push_str(line);
+        text.push('\n');
+    });
     // Stopped as a user would (Ctrl-C): everything launch started goes with it.
     let stopped = launch.stop();
     let record: serde_json::Value =
@@ -475,7 +441,6 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     let autopilot_pid = record["processes"][0]["pid"].as_i64().unwrap_or(0) as i32;
     // SAFETY: signal 0 only asks whether the process exists.
     let left = autopilot_pid != 0 && unsafe { libc::kill(autopilot_pid, 0) == 0 };
-    let flight = Flight::parse(&text);
     let truth = Truth::read(&truth_path);
 
     let mut rows = vec![Row::new(
@@ -493,15 +458,10 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
     )];
     rows.push(Row::new(
         "boots, arms",
-        text.contains("\narmed ") || text.starts_with("armed "),
-        text.lines()
-            .find(|l| l.starts_with("armed "))
-            .map(|l| {
-                format!(
-                    "armed at {:.1} s",
-                    l[6..].trim().parse::<f64>().unwrap_or(0.0) / 1000.0
-                )
-            })
+        flight.armed_s.is_some(),
+        flight
+            .armed_s
+            .map(|t| format!("armed at {t:.1} s"))
             .unwrap_or_else(|| "never armed".into()),
     ));
     for stick in case.sticks {
@@ -525,7 +485,7 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
         rows.push(judge_hold(&flight, &truth));
     }
     if case.dvl_hold {
-        rows.extend(judge_dvl_hold(&flight, &truth, &text));
+        rows.extend(judge_dvl_hold(&flight, &truth));
     }
     if case.mission {
         rows.extend(judge_mission(&flight, &truth, case.scenario.is_some()));
@@ -535,7 +495,11 @@ fn run_case(case: &Case, instance: u16) -> Vec<Row> {
             "--- pilot ({} / {}):\n{text}{}",
             case.vehicle,
             case.frame,
-            String::from_utf8_lossy(&out.stderr)
+            flight
+                .texts
+                .iter()
+                .map(|(t, m)| format!("# {t:.1} s: {m}\n"))
+                .collect::<String>()
         );
         let autopilot_log = match case.autopilot {
             Autopilot::Px4 { .. } => "run/px4/output.log",
@@ -707,11 +671,15 @@ fn judge_hold(flight: &Flight, truth: &Truth) -> Row {
 /// was the side channel's (`GPS 1: detected MAV`: GPS_INPUT, SITL's own GPS unused), and the
 /// ROV stayed deeper than the acoustic system's 1 m all the while, where the side channel
 /// sends only acoustic fixes (no surface GPS).
-fn judge_dvl_hold(flight: &Flight, truth: &Truth, pilot: &str) -> Vec<Row> {
+fn judge_dvl_hold(flight: &Flight, truth: &Truth) -> Vec<Row> {
+    let mav_gps = flight
+        .texts
+        .iter()
+        .any(|(_, t)| t.contains("GPS 1: detected MAV"));
     let gps = Row::new(
         "GPS from GPS_INPUT only",
-        pilot.contains("GPS 1: detected MAV"),
-        if pilot.contains("GPS 1: detected MAV") {
+        mav_gps,
+        if mav_gps {
             "GPS 1 is the MAVLink one".into()
         } else {
             "ArduSub never took GPS_INPUT".into()

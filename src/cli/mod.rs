@@ -5,6 +5,7 @@ mod check;
 mod error;
 mod launch;
 mod load;
+mod pilot;
 mod run;
 mod setup;
 mod simulate;
@@ -39,6 +40,9 @@ pub enum Command {
     Launch(launch::LaunchArgs),
     /// Find an autopilot build (ArduPilot's or PX4's SITL) and remember it for `launch`.
     Setup(setup::SetupArgs),
+    /// Fly a real autopilot as a pilot and ground station would: arm, stick phases, a mission;
+    /// each event in the autopilot's clock.
+    Pilot(pilot::PilotArgs),
     /// Run a vehicle open loop, as fast as possible, and write or summarise its trajectory.
     Simulate(simulate::SimulateArgs),
     /// Serve an autopilot in lockstep: ArduPilot's JSON SITL backend on UDP 9002, or PX4 /
@@ -61,6 +65,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Run(args) => run::run(args),
         Command::Launch(args) => launch::run(args),
         Command::Setup(args) => setup::run(args),
+        Command::Pilot(args) => pilot::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }
