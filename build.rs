@@ -1,4 +1,4 @@
-//! Build script: the catalogue (every file under `params/` and `scenarios/`) built into the
+//! Build script: the catalogue (every file under `params/`, `scenarios/` and `campaigns/`) built into the
 //! binary, so that `marine-sitl launch bluerov2` works from any directory and from a binary
 //! installed with `cargo install --path .`; and the git description `run.json` records.
 
@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// The folders whose files make up the catalogue (vehicle files, their tables, the autopilots'
 /// parameter files, scenarios).
-const CATALOGUE: &[&str] = &["params", "scenarios"];
+const CATALOGUE: &[&str] = &["params", "scenarios", "campaigns"];
 
 fn main() {
     let root = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("set by cargo"));
@@ -67,7 +67,7 @@ fn collect(root: &Path, dir: &Path, files: &mut Vec<String>) {
         }
         let keep = matches!(
             path.extension().and_then(|e| e.to_str()),
-            Some("toml" | "csv" | "parm" | "env")
+            Some("toml" | "csv" | "parm" | "env" | "plan" | "waypoints")
         );
         if keep {
             let rel = path.strip_prefix(root).expect("under the root");

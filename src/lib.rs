@@ -7,6 +7,7 @@
 pub mod actuators;
 pub mod bench;
 pub mod blow_up;
+pub mod campaign;
 pub mod catalogue;
 pub mod cli;
 pub mod config;

@@ -18,8 +18,7 @@ use std::path::Path;
 
 pub fn run(path: &Path) -> Result<(), CliError> {
     let v = load_vehicle(path)?;
-    print!("{}", report(&v));
-    Ok(())
+    super::error::print_out(&report(&v))
 }
 
 fn matrix6(out: &mut String, m: &Matrix6<f64>) {

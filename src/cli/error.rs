@@ -25,3 +25,17 @@ pub enum CliError {
     #[error("{0}")]
     BlowUp(Box<crate::blow_up::BlowUp>),
 }
+
+/// Writes `text` to stdout; a reader that went away (`| head`) ends the output quietly, as it
+/// does for the shell's own tools, instead of a panic.
+pub fn print_out(text: &str) -> Result<(), CliError> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(CliError::Io {
+            path: PathBuf::from("stdout"),
+            source: e,
+        }),
+        _ => Ok(()),
+    }
+}

@@ -594,6 +594,7 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
         ready: None,
         ended: None,
         exit_reason: None,
+        cpu_s: BTreeMap::new(),
     };
     let write_record = |r: &RunRecord| {
         if let Err(e) = r.write(&run_dir) {
@@ -646,6 +647,16 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
         (Outcome::Failed(text), _) => (text.clone(), Err(CliError::Launch(text))),
     };
     record.exit_reason = Some(reason.clone());
+    record.cpu_s.insert(
+        "simulator".into(),
+        crate::launch::run_record::cpu_seconds(false),
+    );
+    if !record.processes.is_empty() {
+        record.cpu_s.insert(
+            "autopilot".into(),
+            crate::launch::run_record::cpu_seconds(true),
+        );
+    }
     write_record(&record);
     progress.line(&format!(
         "marine-sitl launch: stopped ({reason}); the run is in {}",

@@ -1,6 +1,7 @@
 //! The command line: argument parsing (clap) and the commands, each in its own module.
 
 mod bench;
+mod campaign;
 mod check;
 mod error;
 mod launch;
@@ -40,6 +41,10 @@ pub enum Command {
     Launch(launch::LaunchArgs),
     /// Find an autopilot build (ArduPilot's or PX4's SITL) and remember it for `launch`.
     Setup(setup::SetupArgs),
+    /// Campaigns: a matrix of vehicles, seas, faults and seeds flown with verdicts; `plan`
+    /// lists the cases, `run` runs them (in parallel, or a shard under Slurm or Kubernetes),
+    /// `report` merges the results.
+    Campaign(campaign::CampaignArgs),
     /// Fly a real autopilot as a pilot and ground station would: arm, stick phases, a mission;
     /// each event in the autopilot's clock.
     Pilot(pilot::PilotArgs),
@@ -66,6 +71,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Launch(args) => launch::run(args),
         Command::Setup(args) => setup::run(args),
         Command::Pilot(args) => pilot::run(args),
+        Command::Campaign(args) => campaign::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

@@ -26,6 +26,9 @@ pub struct RunRecord {
     pub ended: Option<String>,
     /// Why it ended: `SIGINT`, `SIGTERM`, `--exit-after`, the autopilot's exit, an error.
     pub exit_reason: Option<String>,
+    /// CPU time (s, user + system): `simulator` is this process (the simulator and the
+    /// launcher), `autopilot` every autopilot process it started and waited for.
+    pub cpu_s: BTreeMap<String, f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -93,6 +96,27 @@ impl RunRecord {
         std::fs::write(&tmp, text + "\n")?;
         std::fs::rename(tmp, path)
     }
+}
+
+/// CPU time (user + system, s) of this process (`self_`) or of its children it waited for.
+pub fn cpu_seconds(children: bool) -> f64 {
+    let who = if children {
+        libc::RUSAGE_CHILDREN
+    } else {
+        libc::RUSAGE_SELF
+    };
+    // SAFETY: getrusage writes only into the struct it is given.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(who, &mut ru) } != 0 {
+        return f64::NAN;
+    }
+    rusage_seconds(&ru)
+}
+
+/// User + system time of a `rusage` (s).
+pub fn rusage_seconds(ru: &libc::rusage) -> f64 {
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
 }
 
 /// SHA-256 of a text, in hex.
