@@ -72,7 +72,7 @@ pub struct SeaAxes {
     /// Wind speeds (m/s).
     #[serde(default)]
     pub wind_m_s: Vec<Spanned<f64>>,
-    /// Where the wind blows from (deg).
+    /// Where the wind blows from (deg); without it, from where the waves come from.
     #[serde(default)]
     pub wind_from_deg: Vec<Spanned<f64>>,
     /// Current speeds (m/s), the same at every depth.

@@ -100,8 +100,44 @@ pub fn result_path(out: &Path, id: &str) -> PathBuf {
     out.join("cases").join(format!("{id}.json"))
 }
 
+/// Every autopilot the campaign needs is there (found as `launch` finds it), before any case
+/// starts: a missing build is one message, not an error in every case.
+fn preflight(campaign: &Campaign) -> Result<(), String> {
+    use crate::launch::autopilot::{find_ardupilot, find_px4, remembered_file, Remembered, Search};
+    let remembered = Remembered::load(&remembered_file())?;
+    for v in &campaign.vehicles {
+        match v.autopilot {
+            AutopilotKind::ArduPilot => {
+                let binary = match v.flavour {
+                    Some(crate::pilot::Flavour::ArduSub) => {
+                        crate::config::schema::ArduPilotBinary::Ardusub
+                    }
+                    _ => crate::config::schema::ArduPilotBinary::Ardurover,
+                };
+                let search = Search {
+                    env: std::env::var_os("ARDUPILOT_DIR").map(PathBuf::from),
+                    remembered: remembered.ardupilot.clone(),
+                    ..Search::default()
+                };
+                find_ardupilot(binary, &search).map_err(|e| format!("{}: {e}", v.label))?;
+            }
+            AutopilotKind::Px4 => {
+                let search = Search {
+                    env: std::env::var_os("PX4_BUILD_DIR").map(PathBuf::from),
+                    remembered: remembered.px4.clone(),
+                    ..Search::default()
+                };
+                find_px4(&search).map_err(|e| format!("{}: {e}", v.label))?;
+            }
+            AutopilotKind::None => {}
+        }
+    }
+    Ok(())
+}
+
 /// Runs the share's cases whose result does not exist yet.
 pub fn run(campaign: &Campaign, opts: &RunOptions) -> Result<Tally, String> {
+    preflight(campaign)?;
     let io = |p: &Path| {
         let p = p.to_path_buf();
         move |e: std::io::Error| format!("{}: {e}", p.display())
@@ -225,7 +261,9 @@ fn sea_args(case: &Case) -> Vec<String> {
         a.extend(["--waves".into(), w]);
     }
     if let Some(w) = s.wind_m_s.filter(|w| *w > 0.0) {
-        a.push(format!("--wind={w},{}", s.wind_from_deg.unwrap_or(0.0)));
+        // Without its own direction the wind blows from where the waves come from: a wind sea.
+        let from = s.wind_from_deg.or(s.waves_from_deg).unwrap_or(0.0);
+        a.push(format!("--wind={w},{from}"));
     }
     if let Some(c) = s.current_m_s {
         a.push(format!(
