@@ -59,6 +59,15 @@ pub struct Flight {
 }
 
 impl Flight {
+    #[cfg(test)]
+    fn with_texts(armed_s: f64, texts: &[(f64, &str)]) -> Flight {
+        Flight {
+            armed_s: Some(armed_s),
+            texts: texts.iter().map(|(t, s)| (*t, s.to_string())).collect(),
+            ..Flight::default()
+        }
+    }
+
     pub fn phase(&self, name: &str) -> Option<(f64, f64)> {
         self.phases
             .iter()
@@ -66,12 +75,19 @@ impl Flight {
             .map(|(_, a, b)| (*a, *b))
     }
 
-    /// Whether the autopilot said it entered a failsafe.
+    /// The failsafes the autopilot said it entered once armed (ArduPilot's `… Failsafe`,
+    /// PX4's `Failsafe activated`); the ones it says are cleared (Rover prints `EKF failsafe
+    /// cleared` as it boots) are not events.
     pub fn failsafes(&self) -> Vec<&str> {
+        let armed = self.armed_s.unwrap_or(f64::INFINITY);
         self.texts
             .iter()
+            .filter(|(t, _)| *t >= armed)
             .map(|(_, t)| t.as_str())
-            .filter(|t| t.to_ascii_lowercase().contains("failsafe"))
+            .filter(|t| {
+                let t = t.to_ascii_lowercase();
+                t.contains("failsafe") && !t.contains("clear")
+            })
             .collect()
     }
 }
@@ -603,5 +619,28 @@ impl Pilot {
         self.flight.mission = Some((start as f64 / 1000.0, self.now_s()));
         say(&format!("mission_done {}", self.boot_ms));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failsafes_are_the_ones_entered_once_armed() {
+        let f = Flight::with_texts(
+            10.0,
+            &[
+                (2.0, "EKF failsafe cleared"),
+                (5.0, "Radio Failsafe"),
+                (20.0, "Failsafe: battery low"),
+                (30.0, "Radio Failsafe Cleared"),
+                (40.0, "Failsafe activated"),
+            ],
+        );
+        assert_eq!(
+            f.failsafes(),
+            vec!["Failsafe: battery low", "Failsafe activated"]
+        );
     }
 }
