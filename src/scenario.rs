@@ -3,6 +3,9 @@
 //! same for the common cases (`--waves`, `--wind`, `--current`).
 //!
 //! Closed to unknown keys like vehicle files; errors name the file, the line and the key.
+//!
+//! A scenario may also say which MAVLink signing key each endpoint uses (`[signing]`, the
+//! key files' paths relative to the scenario file): the keys themselves are read by `run`.
 
 use crate::sea::waves::{SeawaySpec, Spectrum};
 use crate::sea::{CurrentLayer, CurrentProfile, CurrentSpec, SeaSpec, Variation, WindSpec};
@@ -25,6 +28,49 @@ pub struct ScenarioFile {
     /// Faults on the timeline (`[[fault]]`: target, kind, value, from_s, to_s).
     #[serde(default)]
     pub fault: Vec<crate::faults::FaultTable>,
+    /// MAVLink signing keys: one for every endpoint, and any endpoint's own.
+    pub signing: Option<SigningSection>,
+}
+
+/// `[signing]`: `key_file` or `passphrase_file` for every MAVLink endpoint; `[signing.hil]`,
+/// `[signing.gcs]`, `[signing.side_channel]` for one of them (or `unsigned = true`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SigningSection {
+    pub key_file: Option<std::path::PathBuf>,
+    pub passphrase_file: Option<std::path::PathBuf>,
+    pub hil: Option<EndpointSigning>,
+    pub gcs: Option<EndpointSigning>,
+    pub side_channel: Option<EndpointSigning>,
+}
+
+/// One endpoint's key in `[signing.NAME]`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EndpointSigning {
+    pub key_file: Option<std::path::PathBuf>,
+    pub passphrase_file: Option<std::path::PathBuf>,
+    /// This endpoint neither signs nor checks, whatever the other keys.
+    #[serde(default)]
+    pub unsigned: bool,
+}
+
+/// Where one endpoint's key comes from, as a scenario says it (paths made relative to where
+/// the run starts).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum KeyChoice {
+    KeyFile(std::path::PathBuf),
+    PassphraseFile(std::path::PathBuf),
+    Unsigned,
+}
+
+/// What a scenario's `[signing]` says: the key of every endpoint, and endpoints' own.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ScenarioSigning {
+    pub all: Option<KeyChoice>,
+    pub hil: Option<KeyChoice>,
+    pub gcs: Option<KeyChoice>,
+    pub side_channel: Option<KeyChoice>,
 }
 
 fn one() -> u64 {
@@ -148,6 +194,8 @@ pub struct Scenario {
     pub description: String,
     pub start: Option<Start>,
     pub sea: SeaSpec,
+    /// `[signing]`: which key each MAVLink endpoint uses.
+    pub signing: ScenarioSigning,
     /// The `[[fault]]` tables, turned into faults once the vehicle (its actuator names) is
     /// known: [`Scenario::faults`].
     fault_tables: Vec<crate::faults::FaultTable>,
@@ -300,6 +348,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         }),
     };
     let current = file.current.as_ref().map(|s| current(&c, s)).transpose()?;
+    let signing = match &file.signing {
+        None => ScenarioSigning::default(),
+        Some(s) => signing(&c, s)?,
+    };
     Ok(Scenario {
         description: file.description,
         start,
@@ -309,9 +361,54 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             wind,
             seed: file.seed,
         },
+        signing,
         fault_tables: file.fault,
         source: text.to_string(),
         path: path.to_path_buf(),
+    })
+}
+
+/// `[signing]` with its paths beside the scenario file; one key per table at most.
+fn signing(c: &Checker, s: &SigningSection) -> Result<ScenarioSigning, ScenarioError> {
+    let beside = |p: &std::path::Path| match c.path.parent() {
+        Some(dir) if p.is_relative() => dir.join(p),
+        _ => p.to_path_buf(),
+    };
+    let choice = |table: &str,
+                  key: &Option<std::path::PathBuf>,
+                  passphrase: &Option<std::path::PathBuf>,
+                  unsigned: bool|
+     -> Result<Option<KeyChoice>, ScenarioError> {
+        match (key, passphrase, unsigned) {
+            (None, None, false) => Ok(None),
+            (Some(k), None, false) => Ok(Some(KeyChoice::KeyFile(beside(k)))),
+            (None, Some(p), false) => Ok(Some(KeyChoice::PassphraseFile(beside(p)))),
+            (None, None, true) => Ok(Some(KeyChoice::Unsigned)),
+            _ => Err(c.invalid(
+                table,
+                if unsigned {
+                    "unsigned"
+                } else {
+                    "passphrase_file"
+                },
+                "give one of key_file, passphrase_file and unsigned = true",
+            )),
+        }
+    };
+    let endpoint = |name: &str, e: &Option<EndpointSigning>| match e {
+        None => Ok(None),
+        Some(e) => choice(
+            &format!("signing.{name}"),
+            &e.key_file,
+            &e.passphrase_file,
+            e.unsigned,
+        ),
+    };
+    Ok(ScenarioSigning {
+        all: choice("signing", &s.key_file, &s.passphrase_file, false)?,
+        hil: endpoint("hil", &s.hil)?,
+        gcs: endpoint("gcs", &s.gcs)?,
+        side_channel: endpoint("side_channel", &s.side_channel)?,
     })
 }
 

@@ -96,15 +96,18 @@ pub(crate) fn load_placed(
             .scenario
             .as_ref()
             .map_or(String::new(), |p| p.display().to_string()),
+        signing: scenario.signing.clone(),
     };
     Ok((vehicle, sea, faults))
 }
 
-/// A scenario file's `[[fault]]` entries, and the file, for messages.
+/// A scenario file's `[[fault]]` entries, and the file, for messages; and its `[signing]`,
+/// which `run` takes out.
 #[derive(Debug, Default)]
 pub(crate) struct ScenarioFaults {
     faults: Vec<crate::faults::Fault>,
     file: String,
+    pub signing: crate::scenario::ScenarioSigning,
 }
 
 /// The `--fault` flags as a timeline for this vehicle, or the first bad flag's error.

@@ -12,7 +12,8 @@
 //!   surface, the vehicle's own GPS with its usual accuracy; in between, nothing;
 //! - a HEARTBEAT, as a component of the autopilot's system.
 
-use super::mavlink_codec::{MavDecoder, MavEncoder};
+use super::mavlink_codec::{sign_endpoint, FrameError, MavDecoder, MavEncoder};
+use super::signing::{LinkSigning, Refusals};
 use crate::sensors::{AcousticFix, DvlPing, DvlReport, Every, GpsFix, NoLock, SensorSuite};
 use crate::sim::Simulation;
 use mavlink::dialects::ardupilotmega::*;
@@ -97,9 +98,21 @@ impl SideChannel {
         })
     }
 
-    /// A (re)connected autopilot: a fresh decoder, a heartbeat at once.
+    /// Signs what the channel sends (GPS_INPUT, VISION_POSITION_DELTA, …) and takes only
+    /// frames signed with the same key (`None`: unsigned).
+    pub fn sign_with(&mut self, signing: Option<std::sync::Arc<LinkSigning>>) {
+        sign_endpoint(&mut self.encoder, &mut self.decoder, signing);
+    }
+
+    /// What a signed channel refused (`None` without a key).
+    pub fn refused(&self) -> Option<&Refusals> {
+        self.decoder.refused()
+    }
+
+    /// A (re)connected autopilot: a fresh decoder (its signature checks kept), a heartbeat at
+    /// once.
     pub fn on_connect(&mut self) {
-        self.decoder = MavDecoder::new();
+        self.decoder.reset();
         self.heartbeat.restart();
     }
 
@@ -108,6 +121,8 @@ impl SideChannel {
         self.decoder.push(bytes);
         while let Some(item) = self.decoder.next_message() {
             match item {
+                // Counted by the decoder, by reason.
+                Err(FrameError::Refused(_)) => {}
                 Err(e) => {
                     self.stats.malformed += 1;
                     self.stats.last_error = Some(e.to_string());

@@ -17,7 +17,8 @@
 //! draws at its own pace), stamped with the simulation's time.
 
 use super::hil::cm_s;
-use super::mavlink_codec::{MavDecoder, MavEncoder};
+use super::mavlink_codec::{sign_endpoint, FrameError, MavDecoder, MavEncoder};
+use super::signing::{LinkSigning, Refusals};
 use crate::config::schema::VehicleKind;
 use crate::math::LocalFrame;
 use crate::sensors::Every;
@@ -86,6 +87,17 @@ impl GcsView {
         }
     }
 
+    /// Signs the view's frames and answers only ground stations that sign with the same key
+    /// (`None`: unsigned).
+    pub fn sign_with(&mut self, signing: Option<std::sync::Arc<LinkSigning>>) {
+        sign_endpoint(&mut self.encoder, &mut self.decoder, signing);
+    }
+
+    /// What a signed view refused (`None` without a key).
+    pub fn refused(&self) -> Option<&Refusals> {
+        self.decoder.refused()
+    }
+
     pub fn system_id(&self) -> u8 {
         self.system_id
     }
@@ -115,6 +127,8 @@ impl GcsView {
                     self.stats.received += 1;
                     self.answer(&header, &msg, sim);
                 }
+                // Counted by the decoder, by reason.
+                Err(FrameError::Refused(_)) => {}
                 Err(_) => self.stats.malformed += 1,
             }
         }

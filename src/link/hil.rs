@@ -12,8 +12,9 @@
 //! (`link:drop`, `link:latency`) of the simulation's timeline act here, at each step's time.
 
 use super::channels::{apply_pwm, PwmMapKind};
-use super::mavlink_codec::{MavDecoder, MavEncoder};
+use super::mavlink_codec::{sign_endpoint, FrameError, MavDecoder, MavEncoder};
 use super::ranging::downward_range;
+use super::signing::{LinkSigning, Refusals};
 use crate::config::schema::VehicleKind;
 use crate::faults::LinkImpairment;
 use crate::sensors::{DvlPing, DvlReport, Every, GpsFix, SensorSuite};
@@ -153,13 +154,25 @@ impl HilSession {
         }
     }
 
+    /// Signs what the session sends and takes only frames signed with the same key
+    /// (`None`: unsigned, as without a key).
+    pub fn sign_with(&mut self, signing: Option<std::sync::Arc<LinkSigning>>) {
+        sign_endpoint(&mut self.encoder, &mut self.decoder, signing);
+    }
+
+    /// What a signed session refused (`None` without a key).
+    pub fn refused(&self) -> Option<&Refusals> {
+        self.decoder.refused()
+    }
+
     /// A (re)connected peer: free-run again until its first actuator message, every stream
-    /// due at once, a fresh decoder.
+    /// due at once, a fresh decoder (its signature checks kept: a replay after a reconnection
+    /// is still a replay).
     pub fn on_connect(&mut self) {
         self.got_actuators = false;
         self.lockstep_requested = false;
         self.armed = false;
-        self.decoder = MavDecoder::new();
+        self.decoder.reset();
         for e in [
             &mut self.mag,
             &mut self.baro,
@@ -185,6 +198,8 @@ impl HilSession {
         let mut actuators = 0;
         while let Some(item) = self.decoder.next_message() {
             match item {
+                // Counted by the decoder, by reason.
+                Err(FrameError::Refused(_)) => {}
                 Err(e) => {
                     self.stats.malformed += 1;
                     self.stats.last_error = Some(e.to_string());

@@ -2,9 +2,16 @@
 //! `mavlink` crate's ardupilotmega dialect (ArduPilot's: common and its own messages, such as
 //! VISION_POSITION_DELTA); the framing is ours so that every frame with a bad
 //! checksum or payload is counted (the crate's reader skips them silently).
+//!
+//! With a key (src/link/signing.rs) the encoder signs every frame and the decoder takes only
+//! frames signed with it, each refusal counted by its reason; the crate's signing does the
+//! signing and the checks, here, on the frames our framing found. Without a key nothing of
+//! that runs, and the bytes are what they always were.
 
+use super::signing::{LinkSigning, Refusals, Refused, Verifier};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
+use std::sync::Arc;
 
 const STX_V1: u8 = 0xFE;
 const STX_V2: u8 = 0xFD;
@@ -15,6 +22,7 @@ const MAX_FRAME: usize = 280;
 pub struct MavEncoder {
     header: MavHeader,
     raw: MAVLinkV2MessageRaw,
+    signing: Option<Arc<LinkSigning>>,
 }
 
 impl MavEncoder {
@@ -26,7 +34,13 @@ impl MavEncoder {
                 sequence: 0,
             },
             raw: MAVLinkV2MessageRaw::new(),
+            signing: None,
         }
+    }
+
+    /// Signs every frame from now on (`None`: none).
+    pub fn sign_with(&mut self, signing: Option<Arc<LinkSigning>>) {
+        self.signing = signing;
     }
 
     /// Joins another system (a companion takes its autopilot's system id).
@@ -36,10 +50,27 @@ impl MavEncoder {
 
     /// Appends one frame to `out`.
     pub fn encode(&mut self, msg: &MavMessage, out: &mut Vec<u8>) {
-        self.raw.serialize_message(self.header, msg);
+        match &self.signing {
+            None => self.raw.serialize_message(self.header, msg),
+            Some(signing) => {
+                self.raw.serialize_message_for_signing(self.header, msg);
+                signing.sign(&mut self.raw);
+            }
+        }
         out.extend_from_slice(self.raw.raw_bytes());
         self.header.sequence = self.header.sequence.wrapping_add(1);
     }
+}
+
+/// Signs what `encoder` sends and checks what `decoder` takes with one endpoint's signing
+/// (`None`: neither), the two sharing its timestamps as the spec has it.
+pub fn sign_endpoint(
+    encoder: &mut MavEncoder,
+    decoder: &mut MavDecoder,
+    signing: Option<Arc<LinkSigning>>,
+) {
+    encoder.sign_with(signing.clone());
+    decoder.verify_with(signing);
 }
 
 /// Why a frame was dropped.
@@ -54,6 +85,19 @@ pub enum FrameError {
         system: u32,
         reason: String,
     },
+    /// A signed link's refusal: the frame is whole, but not signed with our key.
+    #[error("{0}")]
+    Refused(Refused),
+}
+
+impl FrameError {
+    /// A signed link's refusal, rather than a broken frame.
+    pub fn refused(&self) -> Option<&Refused> {
+        match self {
+            FrameError::Refused(r) => Some(r),
+            _ => None,
+        }
+    }
 }
 
 /// Counters of what the decoder saw.
@@ -72,6 +116,9 @@ pub struct DecoderStats {
 pub struct MavDecoder {
     buf: Vec<u8>,
     pub stats: DecoderStats,
+    /// With a key: the signature checks (they outlive [`MavDecoder::reset`], so that a frame
+    /// replayed after a reconnection is still old).
+    verifier: Option<Verifier>,
 }
 
 impl Default for MavDecoder {
@@ -85,7 +132,24 @@ impl MavDecoder {
         Self {
             buf: Vec::with_capacity(4096),
             stats: DecoderStats::default(),
+            verifier: None,
         }
+    }
+
+    /// Takes only frames signed with this endpoint's key from now on (`None`: any frame).
+    pub fn verify_with(&mut self, signing: Option<Arc<LinkSigning>>) {
+        self.verifier = signing.map(Verifier::new);
+    }
+
+    /// What a signed decoder refused (`None` without a key).
+    pub fn refused(&self) -> Option<&Refusals> {
+        self.verifier.as_ref().map(|v| &v.refused)
+    }
+
+    /// A new peer: the bytes of the old one and the counters gone, the signature checks kept.
+    pub fn reset(&mut self) {
+        self.buf.clear();
+        self.stats = DecoderStats::default();
     }
 
     pub fn push(&mut self, bytes: &[u8]) {
@@ -160,6 +224,12 @@ impl MavDecoder {
                 self.stats.bad_checksum += 1;
                 self.skip(1);
                 return Some(Err(FrameError::Checksum { version, id }));
+            }
+            if let Some(verifier) = self.verifier.as_mut() {
+                if let Err(refused) = verifier.check(f, version, id, sys, comp) {
+                    self.skip(frame_len);
+                    return Some(Err(FrameError::Refused(refused)));
+                }
             }
             let mv = if v2 {
                 MavlinkVersion::V2

@@ -11,5 +11,7 @@ pub mod hil_runner;
 pub mod mavlink_codec;
 pub mod peer_socket;
 pub mod ranging;
+pub mod signing;
+pub mod signing_key;
 pub mod tlog;
 pub mod transport;

@@ -169,6 +169,16 @@ impl PeerSocket {
         }
     }
 
+    /// The socket bound on this machine, if there is one (a TCP client has none): `("udp",
+    /// 127.0.0.1:14550)`, for the listening line.
+    pub fn local_socket(&self) -> Option<(&'static str, SocketAddr)> {
+        match &self.inner {
+            Inner::Tcp { .. } => None,
+            Inner::Udp { socket, .. } => socket.local_addr().ok().map(|a| ("udp", a)),
+            Inner::TcpServer { listener, .. } => listener.local_addr().ok().map(|a| ("tcp", a)),
+        }
+    }
+
     pub fn connected(&self) -> bool {
         match &self.inner {
             Inner::Tcp { stream, .. } => stream.is_some(),

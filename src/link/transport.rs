@@ -170,6 +170,17 @@ impl Transport {
         }
     }
 
+    /// The socket bound on this machine (`("tcp", 127.0.0.1:4560)`), for the listening line;
+    /// a serial port has none.
+    pub fn local_socket(&self) -> Option<(&'static str, SocketAddr)> {
+        let kind = match self {
+            Transport::TcpIn { .. } => "tcp",
+            Transport::Udp { .. } => "udp",
+            Transport::Serial { .. } => return None,
+        };
+        self.local_addr().map(|a| (kind, a))
+    }
+
     /// Whether there is someone to send to.
     pub fn has_peer(&self) -> bool {
         match self {

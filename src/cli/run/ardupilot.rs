@@ -2,6 +2,7 @@
 //! the ArduSub side channel beside it in the same loop.
 
 use super::args::RunArgs;
+use super::listening::{Listening, JSON_EXPOSES};
 use super::outputs::{prepare, RunOutputs};
 use super::side_channel::Companion;
 use crate::cli::error::CliError;
@@ -45,11 +46,25 @@ pub(super) fn open(args: &RunArgs) -> Result<JsonRun, CliError> {
             &args.vehicle,
             &sim,
             (!args.no_noise).then_some(args.seed),
+            &out.signing.side_channel,
         )?),
     };
     let server = ArduPilotServer::bind(&addr).map_err(io_err)?;
     let local = server.local_addr().map_err(io_err)?;
 
+    out.listening.insert(
+        0,
+        Listening {
+            kind: "udp",
+            addr: local,
+            what: "ArduPilot JSON".into(),
+            exposes: JSON_EXPOSES,
+            signed: "not signed: the JSON protocol has no signing".into(),
+        },
+    );
+    if let Some(l) = companion.as_ref().and_then(Companion::listening) {
+        out.listening.push(l);
+    }
     out.status.link_state = format!("waiting for ArduPilot on :{}", local.port());
     out.status.event(&format!(
         "marine-sitl: {} — waiting for ArduPilot on {local} (JSON backend; start it with --model JSON)",
@@ -61,6 +76,7 @@ pub(super) fn open(args: &RunArgs) -> Result<JsonRun, CliError> {
             c.describe()
         ));
     }
+    out.announce_listening();
     out.announce_faults(&sim);
     Ok(JsonRun {
         sim,
@@ -171,8 +187,11 @@ impl JsonRun {
                 companion
                     .as_ref()
                     .map_or(String::new(), |c| format!("  {}", c.summary()))
-            );
+            ) + &out.gcs_refused();
             out.status.update(&sim, stats.frames, &counters);
+        }
+        if let Some(c) = &companion {
+            c.tell_refused(&mut out.status);
         }
         out.finish()
     }

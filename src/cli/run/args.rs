@@ -95,6 +95,16 @@ pub struct RunArgs {
     /// 127.0.0.1:8765 + 10·instance: Foxglove → Open connection → Foxglove WebSocket.
     #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, value_parser = crate::cli::load::parse_listen)]
     pub foxglove: Option<Option<SocketAddr>>,
+    /// Sign every MAVLink frame the simulator sends (the HIL link, the ground-station view,
+    /// the side channel) with this key and take only frames signed with it: 32 bytes, or 64
+    /// hex digits, in a file only its owner may read. A scenario's `[signing]` may give an
+    /// endpoint a key of its own.
+    #[arg(long, value_name = "FILE", conflicts_with = "signing_passphrase_file")]
+    pub signing_key: Option<PathBuf>,
+    /// As --signing-key, with the key made from the passphrase in FILE (its first line) as
+    /// MAVProxy's `signing setup` and QGroundControl make it (SHA-256).
+    #[arg(long, value_name = "FILE")]
+    pub signing_passphrase_file: Option<PathBuf>,
     /// Record what Foxglove is shown to this MCAP file (created or overwritten).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,

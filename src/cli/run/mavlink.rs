@@ -1,7 +1,10 @@
 //! `marine-sitl run --link mavlink:…`: MAVLink HIL for PX4 SITL, HITL and scripts.
 
 use super::args::RunArgs;
+use super::listening::{Listening, HIL_EXPOSES};
 use super::outputs::{prepare, RunOutputs};
+use super::signing::{signed_text, signing_of};
+use super::status::{refused_counter, RefusalNotes};
 use super::telemetry::AUTOPILOT_STREAM;
 use crate::cli::error::CliError;
 use crate::link::hil::{HilSession, Tap};
@@ -42,6 +45,7 @@ pub(super) fn open(args: &RunArgs) -> Result<HilRun, CliError> {
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_micros() as u64);
     let mut session = HilSession::new(sensors, sim.vehicle.kind, utc_us);
+    session.sign_with(signing_of(&out.signing.hil));
     if out.tlog.is_some() {
         session.tap = Some(Tap::default());
     }
@@ -64,14 +68,28 @@ pub(super) fn open(args: &RunArgs) -> Result<HilRun, CliError> {
     };
     let transport = runtime.block_on(Transport::open(&spec)).map_err(link_err)?;
     let local = transport.describe();
+    let signed = signed_text(&out.signing.hil);
     out.status.event(&format!(
-        "marine-sitl: {} — MAVLink HIL on {local}{}",
+        "marine-sitl: {} — MAVLink HIL on {local}{}, {signed}",
         sim.vehicle.name,
         match args.speedup {
             Some(s) => format!(", real time × {s}"),
             None => ", lockstep once the autopilot asks".to_string(),
         }
     ));
+    if let Some((kind, addr)) = transport.local_socket() {
+        out.listening.insert(
+            0,
+            Listening {
+                kind,
+                addr,
+                what: "MAVLink HIL".into(),
+                exposes: HIL_EXPOSES,
+                signed,
+            },
+        );
+    }
+    out.announce_listening();
     out.announce_faults(&sim);
     Ok(HilRun {
         sim,
@@ -114,6 +132,7 @@ impl HilRun {
         let mut error: Option<CliError> = None;
         runtime.block_on(async {
         let mut reported = 0;
+        let mut refusals = RefusalNotes::default();
         let mut peer_state = format!("waiting on {local}");
         let started = Instant::now();
         serve(
@@ -167,6 +186,7 @@ impl HilRun {
                     }
                     reported = st.malformed;
                 }
+                refusals.tell(&mut out.status, "HIL link", session.refused());
                 if !out.status.due() {
                     return;
                 }
@@ -198,7 +218,8 @@ impl HilRun {
                     } else {
                         String::new()
                     }
-                );
+                ) + &refused_counter(session.refused())
+                    + &out.gcs_refused();
                 out.status.update(sim, st.sensor_messages, &counters);
             },
         )
@@ -208,6 +229,7 @@ impl HilRun {
         if let Some(e) = error {
             return Err(e);
         }
+        super::status::tell_refused_total(&mut out.status, "HIL link", session.refused());
         out.finish()
     }
 }

@@ -5,13 +5,16 @@
 
 mod ardupilot;
 mod args;
+mod listening;
 mod mavlink;
 mod outputs;
 mod side_channel;
+mod signing;
 mod status;
 mod telemetry;
 
 pub use args::RunArgs;
+pub use signing::EndpointKeys;
 
 use crate::cli::error::CliError;
 use std::fs::File;
@@ -66,6 +69,14 @@ impl Server {
         match &self.0 {
             Link::ArduPilot(r) => r.out.endpoints(),
             Link::Mavlink(r) => r.out.endpoints(),
+        }
+    }
+
+    /// Every endpoint's signing key (`launch` sets the default one up on the autopilot).
+    pub fn signing(&self) -> &EndpointKeys {
+        match &self.0 {
+            Link::ArduPilot(r) => &r.out.signing,
+            Link::Mavlink(r) => &r.out.signing,
         }
     }
 

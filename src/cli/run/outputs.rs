@@ -2,7 +2,9 @@
 //! view, the telemetry log, Foxglove), and the simulation they all start from.
 
 use super::args::{RunArgs, FOXGLOVE_PORT};
-use super::status::StatusLine;
+use super::listening::{self, Listening, FOXGLOVE_EXPOSES, GCS_EXPOSES};
+use super::signing::{signed_text, EndpointKeys};
+use super::status::{tell_refused_total, StatusLine};
 use super::telemetry::{GroundStations, TlogFile};
 use crate::cli::error::CliError;
 use crate::cli::load::{fault_plan, load_placed};
@@ -27,10 +29,14 @@ pub(super) struct RunOutputs {
     /// `--foxglove` and `--record`: the run, live and recorded.
     pub foxglove: Option<FoxgloveView>,
     blow_up_told: bool,
+    /// Every endpoint's MAVLink signing key (none: unsigned).
+    pub signing: EndpointKeys,
+    /// The sockets bound so far, told once by [`RunOutputs::announce_listening`].
+    pub listening: Vec<Listening>,
 }
 
 impl RunOutputs {
-    fn new(args: &RunArgs, sim: &Simulation) -> Result<Self, CliError> {
+    fn new(args: &RunArgs, sim: &Simulation, signing: EndpointKeys) -> Result<Self, CliError> {
         let log = match &args.log {
             None => None,
             Some(path) => {
@@ -58,7 +64,12 @@ impl RunOutputs {
         let gcs = if args.gcs.is_empty() {
             None
         } else {
-            Some(GroundStations::open(&args.gcs, args.gcs_sysid, sim)?)
+            Some(GroundStations::open(
+                &args.gcs,
+                args.gcs_sysid,
+                sim,
+                signing.gcs.as_ref().map(|k| k.signing.clone()),
+            )?)
         };
         let tlog = args.tlog.as_deref().map(TlogFile::create).transpose()?;
         // Without HOST:PORT, each instance its own port, as the autopilot links do.
@@ -71,6 +82,25 @@ impl RunOutputs {
             (None, None) => None,
             (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
         };
+        let mut listening = Vec::new();
+        if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
+            listening.push(Listening {
+                kind: "tcp",
+                addr,
+                what: "Foxglove, no authentication".into(),
+                exposes: FOXGLOVE_EXPOSES,
+                signed: "not signed: Foxglove's protocol has no signing".into(),
+            });
+        }
+        for (kind, addr) in gcs.iter().flat_map(GroundStations::local_sockets) {
+            listening.push(Listening {
+                kind,
+                addr,
+                what: "ground-station view".into(),
+                exposes: GCS_EXPOSES,
+                signed: signed_text(&signing.gcs),
+            });
+        }
         let mut status = StatusLine::new(args.quiet);
         if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
             status.event(&format!(
@@ -90,7 +120,24 @@ impl RunOutputs {
             tlog,
             foxglove,
             blow_up_told: false,
+            signing,
+            listening,
         })
+    }
+
+    /// ` gcs refused: …` when the signed ground-station view refused frames.
+    pub fn gcs_refused(&self) -> String {
+        match self.gcs.as_ref().map(GroundStations::refused_counter) {
+            Some(text) if !text.is_empty() => format!(" gcs{text}"),
+            _ => String::new(),
+        }
+    }
+
+    /// The listening line, once the link's own socket is in [`RunOutputs::listening`].
+    pub fn announce_listening(&mut self) {
+        if let Some(line) = listening::line(&self.listening) {
+            self.status.event(&line);
+        }
     }
 
     /// What a person connects to on the simulator's side: (what, where).
@@ -166,6 +213,9 @@ impl RunOutputs {
     }
 
     pub fn finish(mut self) -> Result<(), CliError> {
+        if let Some(g) = &self.gcs {
+            tell_refused_total(&mut self.status, "ground-station view", g.refused());
+        }
         if let Some((w, path)) = self.log.as_mut() {
             w.flush().map_err(|source| CliError::Io {
                 path: path.clone(),
@@ -187,12 +237,13 @@ impl RunOutputs {
 
 /// Loads the vehicle and prepares the simulation and outputs every link uses.
 pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
-    let (vehicle, sea, scenario_faults) = load_placed(
+    let (vehicle, sea, mut scenario_faults) = load_placed(
         &args.vehicle,
         args.start.as_deref(),
         args.current.as_deref(),
         &args.sea,
     )?;
+    let signing = EndpointKeys::load(args, &std::mem::take(&mut scenario_faults.signing))?;
     let mavlink = args.link.starts_with("mavlink:");
     let plan = fault_plan(&args.fault, scenario_faults, &vehicle, args.seed, |f| {
         (f.is_sensor() && !mavlink).then_some(
@@ -206,7 +257,7 @@ pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliErr
     let calm = sea.is_calm();
     let described = sea.describe();
     sim.set_sea(sea);
-    let mut outputs = RunOutputs::new(args, &sim)?;
+    let mut outputs = RunOutputs::new(args, &sim, signing)?;
     if !calm {
         outputs.status.event(&format!("sea: {described}"));
     }

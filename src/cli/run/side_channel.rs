@@ -2,7 +2,9 @@
 //! the same loop. The channel speaks (src/link/ardupilot_mavlink.rs); this only moves bytes
 //! and says on the status line what happened.
 
-use super::status::StatusLine;
+use super::listening::{Listening, SIDE_CHANNEL_EXPOSES};
+use super::signing::{signed_text, EndpointKey};
+use super::status::{refused_counter, RefusalNotes, StatusLine};
 use super::telemetry::{TlogFile, SIDE_CHANNEL_STREAM};
 use crate::cli::error::CliError;
 use crate::link::ardupilot_mavlink::SideChannel;
@@ -17,6 +19,8 @@ pub(super) struct Companion {
     socket: PeerSocket,
     incoming: Vec<u8>,
     reported_malformed: u64,
+    refusals: RefusalNotes,
+    signed: String,
 }
 
 impl Companion {
@@ -25,6 +29,7 @@ impl Companion {
         vehicle_path: &std::path::Path,
         sim: &Simulation,
         seed: Option<u64>,
+        key: &Option<EndpointKey>,
     ) -> Result<Self, CliError> {
         let usage = |e: String| CliError::Usage(format!("--ardupilot-mavlink {e}"));
         let addr = PeerAddr::parse(text).map_err(usage)?;
@@ -33,7 +38,8 @@ impl Companion {
         let utc_us = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_micros() as u64);
-        let channel = SideChannel::new(sensors, utc_us).map_err(file)?;
+        let mut channel = SideChannel::new(sensors, utc_us).map_err(file)?;
+        channel.sign_with(super::signing::signing_of(key));
         let socket = PeerSocket::open(&addr).map_err(|source| CliError::Io {
             path: PathBuf::from(text),
             source,
@@ -43,11 +49,24 @@ impl Companion {
             socket,
             incoming: Vec::with_capacity(4096),
             reported_malformed: 0,
+            refusals: RefusalNotes::default(),
+            signed: signed_text(key),
         })
     }
 
     pub fn describe(&self) -> String {
-        self.socket.describe()
+        format!("{}, {}", self.socket.describe(), self.signed)
+    }
+
+    /// Its socket, if it binds one (udpin, udpout; a TCP client does not).
+    pub fn listening(&self) -> Option<Listening> {
+        self.socket.local_socket().map(|(kind, addr)| Listening {
+            kind,
+            addr,
+            what: "ArduSub side channel".into(),
+            exposes: SIDE_CHANNEL_EXPOSES,
+            signed: self.signed.clone(),
+        })
     }
 
     /// After a JSON exchange: what is due if the simulation advanced, then the socket's
@@ -100,12 +119,23 @@ impl Companion {
             }
             self.reported_malformed = stats.malformed;
         }
+        self.refusals
+            .tell(status, "side channel", self.channel.refused());
+    }
+
+    /// At the end: what the signed channel refused in all.
+    pub fn tell_refused(&self, status: &mut StatusLine) {
+        super::status::tell_refused_total(status, "side channel", self.channel.refused());
     }
 
     /// For the status line.
     pub fn summary(&self) -> String {
         if self.socket.connected() {
-            self.channel.summary()
+            format!(
+                "{}{}",
+                self.channel.summary(),
+                refused_counter(self.channel.refused())
+            )
         } else {
             "side channel waiting".to_string()
         }

@@ -1,6 +1,7 @@
 //! The terminal status line of `run`: a few updates a second on a terminal, plain event lines
 //! otherwise, nothing with `--quiet`.
 
+use crate::link::signing::{Refusals, Rejection};
 use crate::sim::Simulation;
 use std::fs::File;
 use std::io::{IsTerminal, Write};
@@ -151,5 +152,50 @@ impl StatusLine {
             let _ = writeln!(err, "{line}");
         }
         let _ = err.flush();
+    }
+}
+
+/// A signed endpoint's refusals on the status line: the first of each reason on an event line
+/// of its own, then only counted.
+#[derive(Debug, Default)]
+pub struct RefusalNotes {
+    told: [bool; 3],
+}
+
+impl RefusalNotes {
+    /// Tells what was refused for the first time, by `endpoint` (`ground-station view`).
+    pub fn tell(&mut self, status: &mut StatusLine, endpoint: &str, refused: Option<&Refusals>) {
+        let Some(refused) = refused else { return };
+        for (told, reason) in self.told.iter_mut().zip(Rejection::ALL) {
+            if let (false, Some(first)) = (*told, refused.first(reason)) {
+                *told = true;
+                status.event(&format!(
+                    "{endpoint}: dropped {first} (signing is on; more are counted on the status line)"
+                ));
+            }
+        }
+    }
+}
+
+/// At the end of a run: what a signed endpoint refused in all, on an event line.
+pub fn tell_refused_total(status: &mut StatusLine, endpoint: &str, refused: Option<&Refusals>) {
+    if let Some(r) = refused {
+        status.event(&format!(
+            "{endpoint}: refused {} frames{}",
+            r.total(),
+            if r.total() > 0 {
+                format!(" ({r})")
+            } else {
+                String::new()
+            }
+        ));
+    }
+}
+
+/// ` refused: unsigned 3, replayed 1` when a signed endpoint refused any frame, else nothing.
+pub fn refused_counter(refused: Option<&Refusals>) -> String {
+    match refused {
+        Some(r) if r.total() > 0 => format!(" refused: {r}"),
+        _ => String::new(),
     }
 }

@@ -4,14 +4,18 @@
 //! waits for a ground station.
 
 use super::status::StatusLine;
+use super::status::{refused_counter, RefusalNotes};
 use crate::cli::error::CliError;
 use crate::link::gcs::GcsView;
 use crate::link::peer_socket::{PeerAddr, PeerEvent, PeerSocket};
+use crate::link::signing::LinkSigning;
 use crate::link::tlog::{Stream, Tlog};
 use crate::sim::Simulation;
 use std::fs::File;
 use std::io::BufWriter;
+use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// The tlog's streams: the autopilot link, the side channel, the ground stations' view.
@@ -93,10 +97,18 @@ pub struct GroundStations {
     next_poll: Instant,
     incoming: Vec<u8>,
     out: Vec<u8>,
+    refusals: RefusalNotes,
 }
 
 impl GroundStations {
-    pub fn open(addrs: &[String], system_id: u8, sim: &Simulation) -> Result<Self, CliError> {
+    /// Opens every `--gcs` socket; with `signing`, the view signs and answers only signed
+    /// requests.
+    pub fn open(
+        addrs: &[String],
+        system_id: u8,
+        sim: &Simulation,
+        signing: Option<Arc<LinkSigning>>,
+    ) -> Result<Self, CliError> {
         let mut sockets = Vec::new();
         for text in addrs {
             let addr = PeerAddr::parse(text).map_err(|e| CliError::Usage(format!("--gcs {e}")))?;
@@ -111,23 +123,49 @@ impl GroundStations {
             })?;
             sockets.push((text.clone(), socket));
         }
+        let mut view = GcsView::new(sim, system_id);
+        view.sign_with(signing);
         Ok(Self {
-            view: GcsView::new(sim, system_id),
+            view,
             sockets,
             started: Instant::now(),
             next_poll: Instant::now(),
             incoming: Vec::with_capacity(1024),
             out: Vec::with_capacity(2048),
+            refusals: RefusalNotes::default(),
         })
     }
 
     pub fn describe(&self) -> String {
         let where_: Vec<String> = self.sockets.iter().map(|(_, s)| s.describe()).collect();
         format!(
-            "ground-station view as system {} on {}",
+            "ground-station view as system {} on {}{}",
             self.view.system_id(),
-            where_.join(", ")
+            where_.join(", "),
+            if self.view.refused().is_some() {
+                ", signed"
+            } else {
+                ""
+            }
         )
+    }
+
+    /// The sockets bound on this machine (a udpout's local end too: it gets the answers).
+    pub fn local_sockets(&self) -> Vec<(&'static str, SocketAddr)> {
+        self.sockets
+            .iter()
+            .filter_map(|(_, s)| s.local_socket())
+            .collect()
+    }
+
+    /// What the signed view refused (`None` when it is not signed).
+    pub fn refused(&self) -> Option<&crate::link::signing::Refusals> {
+        self.view.refused()
+    }
+
+    /// ` refused: …` for the status line when the signed view refused frames.
+    pub fn refused_counter(&self) -> String {
+        refused_counter(self.view.refused())
     }
 
     /// Sends what is due and answers what arrived; returns at once if it is not yet time
@@ -169,5 +207,7 @@ impl GroundStations {
                 self.incoming.clear();
             }
         }
+        self.refusals
+            .tell(status, "ground-station view", self.view.refused());
     }
 }
