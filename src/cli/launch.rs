@@ -4,6 +4,10 @@
 //! vehicle; when its pre-arm checks pass, the endpoints are printed. It runs until Ctrl-C,
 //! SIGTERM, SIGHUP or `--exit-after`, and then stops the autopilot by its pid (SIGTERM, SIGKILL
 //! after 2 s) and the simulator, whatever the way out; `run.json` says what ran.
+//!
+//! With `--signing-key` (or a scenario's `[signing]`) the simulator signs its endpoints, and
+//! launch gives ArduPilot the same key over its MAVLink (SETUP_SIGNING on SERIAL2), so a signed
+//! run is one flag. PX4 v1.16 has no MAVLink signing: launch refuses the key for it.
 
 use super::error::CliError;
 use super::load::load_vehicle;
@@ -27,6 +31,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
+
+/// Why a signing key and PX4 do not go together.
+const PX4_UNSIGNED: &str = "signing: PX4 v1.16 has no MAVLink 2 signing (no MAV_SIGN_CFG, no SETUP_SIGNING, and its simulator link sends HIL_ACTUATOR_CONTROLS unsigned, which a signed HIL link drops): run PX4 without a key";
 
 /// How long the autopilot has to stop after SIGTERM before SIGKILL.
 const GRACE: Duration = Duration::from_secs(2);
@@ -125,6 +132,14 @@ pub struct LaunchArgs {
     /// Exact sensor readings, no noise or bias.
     #[arg(long)]
     pub no_noise: bool,
+    /// Sign the simulator's MAVLink with this key (as `run --signing-key`) and set the same key
+    /// up on ArduPilot (SETUP_SIGNING), which then takes only signed frames on its ports but
+    /// SERIAL0.
+    #[arg(long, value_name = "FILE", conflicts_with = "signing_passphrase_file")]
+    pub signing_key: Option<PathBuf>,
+    /// As --signing-key, the key made from the passphrase in FILE (SHA-256, as MAVProxy).
+    #[arg(long, value_name = "FILE")]
+    pub signing_passphrase_file: Option<PathBuf>,
     /// No progress or status line (the endpoints are still printed on stdout).
     #[arg(long)]
     pub quiet: bool,
@@ -271,6 +286,11 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
                 "--dvl needs an autopilot to navigate".into(),
             ));
         }
+    }
+    if matches!(found, Found::Px4(..))
+        && (args.signing_key.is_some() || args.signing_passphrase_file.is_some())
+    {
+        return Err(CliError::Usage(PX4_UNSIGNED.into()));
     }
     if let (Found::Px4(..), Some(addr)) = (&found, &args.gcs_out) {
         if addr != "127.0.0.1:14550" {
@@ -544,6 +564,12 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     if args.no_noise {
         sim_args.push("--no-noise".into());
     }
+    if let Some(k) = &args.signing_key {
+        sim_args.extend(["--signing-key".into(), k.display().to_string()]);
+    }
+    if let Some(p) = &args.signing_passphrase_file {
+        sim_args.extend(["--signing-passphrase-file".into(), p.display().to_string()]);
+    }
     if args.quiet {
         sim_args.push("--quiet".into());
     }
@@ -560,6 +586,11 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     let parsed = RunCommandLine::try_parse_from(&sim_args)
         .map_err(|e| CliError::Launch(format!("the simulator's options: {e}")))?;
     let mut server = run::open(&parsed.run)?;
+    // The key every endpoint has unless the scenario gives it its own: the autopilot's.
+    let signing = server.signing().default.clone();
+    if signing.is_some() && matches!(found, Found::Px4(..)) {
+        return Err(CliError::Usage(PX4_UNSIGNED.into()));
+    }
     let listening = server.describe();
     ports_record.insert("simulator_link".into(), listening.clone());
     endpoints.extend(server.endpoints());
@@ -590,6 +621,13 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
         seeds,
         ports: ports_record,
         files,
+        signing: signing.as_ref().map(|(_, source)| match &plan {
+            Some(p) => format!(
+                "{source}; set up on {} over {} (SETUP_SIGNING)",
+                p.name, p.monitor_text
+            ),
+            None => source.clone(),
+        }),
         started: iso8601(started_at),
         ready: None,
         ended: None,
@@ -627,6 +665,7 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     ));
     let supervisor = Supervisor {
         args: &args,
+        signing: signing.map(|(key, _)| key),
         plan,
         endpoints,
         shown,
@@ -671,6 +710,8 @@ enum Outcome {
 
 struct Supervisor<'a> {
     args: &'a LaunchArgs,
+    /// The key to set up on the autopilot each time it starts.
+    signing: Option<crate::link::signing::SigningKey>,
     plan: Option<AutopilotPlan>,
     endpoints: Vec<(String, String)>,
     /// The simulator's status line is drawn once this is set.
@@ -723,7 +764,7 @@ impl Supervisor<'_> {
                                 .push(process_record(&plan.name, &plan.spec, c.pid()));
                             write_record(record);
                             child = Some(c);
-                            watch = Watch::open(plan);
+                            watch = Watch::open(plan, self.signing.clone(), progress);
                             ready = false;
                             self.shown.store(false, Ordering::Relaxed);
                         }
@@ -851,11 +892,28 @@ struct Watch {
 }
 
 impl Watch {
-    fn open(plan: &AutopilotPlan) -> Option<Watch> {
+    fn open(
+        plan: &AutopilotPlan,
+        signing: Option<crate::link::signing::SigningKey>,
+        progress: &mut Progress,
+    ) -> Option<Watch> {
+        let readiness = match signing {
+            Some(key) => Readiness::new().with_signing(key),
+            None => Readiness::new(),
+        };
         match PeerSocket::open(&plan.monitor) {
             Ok(socket) => Some(Watch {
-                socket,
-                readiness: Readiness::new(),
+                readiness,
+                socket: {
+                    // launch's own socket, when it binds one (PX4's onboard link).
+                    if let Some((kind, addr)) = socket.local_socket() {
+                        progress.line(&format!(
+                            "listening: {kind} {addr} (launch: {}'s MAVLink, read for its readiness)",
+                            plan.name
+                        ));
+                    }
+                    socket
+                },
                 incoming: Vec::with_capacity(4096),
                 outgoing: Vec::with_capacity(512),
                 clock: Instant::now(),

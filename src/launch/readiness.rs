@@ -14,12 +14,23 @@
 //!
 //! The latest `PreArm:`/`Preflight` STATUSTEXT is kept as the reason it is not ready yet;
 //! every STATUSTEXT is handed on for the run's log.
+//!
+//! With a signing key, the watcher gives it to the autopilot once it is heard (SETUP_SIGNING,
+//! MAVLink's own way, as MAVProxy's `signing setup` does) and signs what it sends from the
+//! start: ArduPilot takes signed frames before it has a key, and only signed ones after. It
+//! reads the autopilot's frames signed or not, since it must hear the first heartbeat before
+//! the autopilot has the key; it only reads, and only to say when the vehicle is ready.
 
 use crate::link::mavlink_codec::{MavDecoder, MavEncoder};
+use crate::link::signing::{timestamp_now, LinkSigning, SigningKey};
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavSysStatusSensor, MavType,
-    COMMAND_LONG_DATA, HEARTBEAT_DATA,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, SETUP_SIGNING_DATA,
 };
+use std::sync::Arc;
+
+/// The signature link id of launch's own connection (the simulator's endpoints have 1–3).
+pub const LAUNCH_LINK_ID: u8 = 4;
 
 /// SYS_STATUS's message id, for SET_MESSAGE_INTERVAL.
 const SYS_STATUS_ID: f32 = 1.0;
@@ -51,6 +62,10 @@ pub struct Readiness {
     /// Frames dropped (bad checksum or payload).
     pub malformed: u64,
     last_request_s: Option<f64>,
+    /// The key to give the autopilot, until it is given.
+    setup_signing: Option<SigningKey>,
+    /// SETUP_SIGNING was sent.
+    pub signing_sent: bool,
 }
 
 impl Default for Readiness {
@@ -72,7 +87,17 @@ impl Readiness {
             texts: Vec::new(),
             malformed: 0,
             last_request_s: None,
+            setup_signing: None,
+            signing_sent: false,
         }
+    }
+
+    /// Signs what the watcher sends with `key` and gives the autopilot the key once it is heard.
+    pub fn with_signing(mut self, key: SigningKey) -> Self {
+        let signing = Arc::new(LinkSigning::new(&key, LAUNCH_LINK_ID));
+        self.encoder.sign_with(Some(signing));
+        self.setup_signing = Some(key);
+        self
     }
 
     /// Feeds what the autopilot sent.
@@ -168,6 +193,25 @@ impl Readiness {
             }),
             out,
         );
+        let to_set_up = match self.autopilot {
+            Some((system, component, _)) => {
+                self.setup_signing.take().map(|k| (system, component, k))
+            }
+            None => None,
+        };
+        if let Some((system, component, key)) = to_set_up {
+            // Its clock, not ours, gives a new stream's timestamps their floor: now.
+            self.encoder.encode(
+                &MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+                    initial_timestamp: timestamp_now(),
+                    target_system: system,
+                    target_component: component,
+                    secret_key: *key.bytes(),
+                }),
+                out,
+            );
+            self.signing_sent = true;
+        }
         if let (Some((system, component, _)), false) = (self.autopilot, self.status_seen) {
             self.encoder.encode(
                 &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
@@ -343,5 +387,45 @@ mod tests {
             heartbeat_only,
             "no more requests once it streams"
         );
+    }
+}
+#[cfg(test)]
+mod signing_tests {
+    use super::*;
+
+    #[test]
+    fn the_key_goes_to_the_autopilot_once_it_is_heard() {
+        let key = SigningKey::new([7; 32]);
+        let mut r = Readiness::new().with_signing(key.clone());
+        let mut out = Vec::new();
+        r.requests(0.0, &mut out);
+        assert!(!r.signing_sent, "not before its heartbeat");
+        let mut hb = Vec::new();
+        MavEncoder::new(1, 1).encode(
+            &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                mavtype: MavType::MAV_TYPE_SUBMARINE,
+                ..Default::default()
+            }),
+            &mut hb,
+        );
+        r.receive(&hb);
+        out.clear();
+        r.requests(1.5, &mut out);
+        assert!(r.signing_sent);
+        let mut d = MavDecoder::new();
+        d.push(&out);
+        let mut setup = None;
+        while let Some(Ok((_, m))) = d.next_message() {
+            if let MavMessage::SETUP_SIGNING(s) = m {
+                setup = Some(s);
+            }
+        }
+        let s = setup.expect("SETUP_SIGNING sent");
+        assert_eq!((s.target_system, s.target_component), (1, 1));
+        assert_eq!(&s.secret_key, key.bytes());
+        assert!(s.initial_timestamp > 0);
+        // Every frame it sends is signed.
+        assert!(out[2] & 1 == 1);
     }
 }

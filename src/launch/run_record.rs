@@ -21,6 +21,9 @@ pub struct RunRecord {
     pub ports: BTreeMap<String, String>,
     /// Files of the run, relative to its directory.
     pub files: BTreeMap<String, String>,
+    /// Where the MAVLink signing key came from (its file, never the key), and how the
+    /// autopilot got it; `null` when the run is not signed.
+    pub signing: Option<String>,
     pub started: String,
     pub ready: Option<String>,
     pub ended: Option<String>,
