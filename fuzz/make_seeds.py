@@ -63,6 +63,38 @@ bad[-1] ^= 0xFF
 write("mavlink_input", "garbage-bad-checksum", bytes(bad))
 write("mavlink_input", "garbage-truncated-frame", hil_controls(0, half)[:20])
 
+# The same on a signed link (src/fuzz_harness.rs's FUZZ_KEY, 0x42 × 32). The timestamps are
+# in 2059 (2^47 × 10 µs after 2015): a receiver refuses a new stream more than a minute older
+# than its clock, so frames stamped today would turn into "old timestamp" by next week.
+FUZZ_KEY = bytes([0x42] * 32)
+FUTURE = 1 << 47
+def signer(key, timestamp=FUTURE):
+    m = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    m.signing.secret_key = key
+    m.signing.sign_outgoing = True
+    m.signing.timestamp = timestamp
+    m.signing.link_id = 7
+    return m
+os.makedirs(os.path.join("corpus", "mavlink_signed"), exist_ok=True)
+s2 = signer(FUZZ_KEY)
+def signed_controls(m, t, controls):
+    return m.hil_actuator_controls_encode(t, controls, 128 | 64, 1).pack(m)
+write("mavlink_signed", "seed-signed-heartbeat-and-controls",
+      s2.heartbeat_encode(6, 12, 0, 0, 3).pack(s2) + b"".join(signed_controls(s2, 4000 * i, half) for i in range(6)))
+# RADIO_STATUS comes from the radio, which has no key: taken unsigned (the spec's exception).
+write("mavlink_signed", "seed-radio-status-unsigned",
+      m2.radio_status_encode(200, 190, 90, 10, 5, 0, 0).pack(m2) + signed_controls(s2, 30000, half))
+write("mavlink_signed", "garbage-unsigned-controls", b"".join(hil_controls(4000 * i, half) for i in range(4)))
+write("mavlink_signed", "garbage-another-key",
+      b"".join(signed_controls(signer(bytes([0x24] * 32)), 4000 * i, half) for i in range(4)))
+forged = bytearray(signed_controls(s2, 50000, half))
+forged[-1] ^= 0x01
+write("mavlink_signed", "garbage-forged-signature", bytes(forged))
+write("mavlink_signed", "garbage-2015-timestamp", signed_controls(signer(FUZZ_KEY, 1), 0, half))
+# A captured frame sent again: taken once, then refused as a replay.
+captured = signed_controls(s2, 60000, half)
+write("mavlink_signed", "replay-controls", captured + captured + captured)
+
 # Vehicle files: the shipped catalogue, and a few that must be refused.
 vehicles = "../params/vehicles"
 for f in sorted(os.listdir(vehicles)):

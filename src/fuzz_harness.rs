@@ -6,7 +6,8 @@
 use crate::config::{build_vehicle, parse_vehicle_str, ConfigError};
 use crate::link::ardupilot::{parse_servo_packet, ArduPilotLink};
 use crate::link::hil::{HilSession, SENSOR_STEP_US};
-use crate::link::mavlink_codec::MavDecoder;
+use crate::link::mavlink_codec::{FrameError, MavDecoder};
+use crate::link::signing::{LinkSigning, SigningKey};
 use crate::sensors::SensorSuite;
 use crate::sim::Simulation;
 use crate::vehicle::Vehicle;
@@ -93,6 +94,8 @@ pub struct MavlinkOutcome {
     pub messages: u64,
     /// Frames it dropped as malformed (bad checksum or payload).
     pub malformed: u64,
+    /// Frames a signed session refused (unsigned, bad signature, old timestamp).
+    pub refused: u64,
     /// Actuator messages among the messages.
     pub actuator_messages: u64,
 }
@@ -103,10 +106,31 @@ pub struct MavlinkOutcome {
 /// [`MAX_HIL_STEPS`]). The same bytes all at once through a bare [`MavDecoder`] must give the
 /// same messages and drops: framing may not depend on how the bytes arrive.
 pub fn mavlink_input(data: &[u8]) -> MavlinkOutcome {
+    hil_input(data, None)
+}
+
+/// The key of the signed corpus (`fuzz/corpus/mavlink_signed/`): public, it signs nothing
+/// but test input.
+pub const FUZZ_KEY: [u8; 32] = [0x42; 32];
+
+/// [`mavlink_input`] through a session signed with [`FUZZ_KEY`]: the signature checks on every
+/// frame the framing finds, each refusal counted, never a panic. The bare decoder of the same
+/// bytes all at once checks with a signing of its own (the same key) and must agree, replays
+/// and all.
+pub fn mavlink_signed_input(data: &[u8]) -> MavlinkOutcome {
+    hil_input(data, Some(SigningKey::new(FUZZ_KEY)))
+}
+
+fn hil_input(data: &[u8], key: Option<SigningKey>) -> MavlinkOutcome {
+    let signing = |key: &Option<SigningKey>| {
+        key.as_ref()
+            .map(|k| std::sync::Arc::new(LinkSigning::new(k, 1)))
+    };
     let vehicle = base_vehicle();
     let mut sim = Simulation::new(vehicle.clone(), HARNESS_DT_US);
     let sensors = SensorSuite::for_vehicle(vehicle, Some(1)).expect("sensors of the base vehicle");
     let mut session = HilSession::new(sensors, vehicle.kind, 1_700_000_000_000_000);
+    session.sign_with(signing(&key));
     let (mut actuators, mut steps) = (0u64, 0u32);
     let _ = session.emit(&sim);
     session.sent();
@@ -127,23 +151,27 @@ pub fn mavlink_input(data: &[u8]) -> MavlinkOutcome {
         );
     }
     let mut whole = MavDecoder::new();
+    whole.verify_with(signing(&key));
     whole.push(data);
-    let (mut ok, mut bad) = (0u64, 0u64);
+    let (mut ok, mut bad, mut refused) = (0u64, 0u64, 0u64);
     while let Some(item) = whole.next_message() {
         match item {
             Ok(_) => ok += 1,
+            Err(FrameError::Refused(_)) => refused += 1,
             Err(_) => bad += 1,
         }
     }
     let st = &session.stats;
+    let session_refused = session.refused().map_or(0, |r| r.total());
     assert_eq!(
-        (st.messages_in, st.malformed),
-        (ok, bad),
+        (st.messages_in, st.malformed, session_refused),
+        (ok, bad, refused),
         "decoding in 7-byte chunks and all at once disagree"
     );
     MavlinkOutcome {
         messages: st.messages_in,
         malformed: st.malformed,
+        refused: session_refused,
         actuator_messages: actuators,
     }
 }

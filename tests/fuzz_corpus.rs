@@ -7,7 +7,8 @@
 //! loads and then blows up numerically) must be stopped by the blow-up guard.
 
 use marine_sitl::fuzz_harness::{
-    ardupilot_packets, mavlink_input, vehicle_file, ArduPilotOutcome, VehicleOutcome,
+    ardupilot_packets, mavlink_input, mavlink_signed_input, vehicle_file, ArduPilotOutcome,
+    VehicleOutcome,
 };
 use marine_sitl::link::ardupilot::{parse_servo_packet, MAGIC_16, MAGIC_32};
 use std::path::{Path, PathBuf};
@@ -100,6 +101,31 @@ fn mavlink_input_corpus_replays() {
                 "{name}: garbage moved an actuator"
             );
         }
+    }
+}
+
+/// The signed link's corpus: `seed-*` is signed with the corpus key (or is a RADIO_STATUS, taken
+/// unsigned) and all taken; `garbage-*` (unsigned, another key, a forged signature, a 2015
+/// timestamp) is all refused and moves nothing; `replay-*` (one captured frame sent three
+/// times) is taken once and refused twice.
+#[test]
+fn mavlink_signed_corpus_replays() {
+    for (name, data) in corpus("mavlink_signed") {
+        let out = mavlink_signed_input(&data);
+        assert_eq!(out.malformed, 0, "{name}: a whole frame was called malformed");
+        if name.starts_with("seed-") {
+            assert!(out.messages > 0, "{name}: no message taken");
+            assert_eq!(out.refused, 0, "{name}: a signed frame was refused");
+        }
+        if name.starts_with("garbage-") {
+            assert_eq!((out.messages, out.actuator_messages), (0, 0), "{name}: {out:?}");
+            assert!(out.refused > 0, "{name}: nothing refused");
+        }
+        if name.starts_with("replay-") {
+            assert_eq!((out.messages, out.refused), (1, 2), "{name}: {out:?}");
+        }
+        // Unsigned, the same bytes are all taken (none is refused).
+        assert_eq!(mavlink_input(&data).refused, 0, "{name}");
     }
 }
 
