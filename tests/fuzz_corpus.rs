@@ -112,13 +112,20 @@ fn mavlink_input_corpus_replays() {
 fn mavlink_signed_corpus_replays() {
     for (name, data) in corpus("mavlink_signed") {
         let out = mavlink_signed_input(&data);
-        assert_eq!(out.malformed, 0, "{name}: a whole frame was called malformed");
+        assert_eq!(
+            out.malformed, 0,
+            "{name}: a whole frame was called malformed"
+        );
         if name.starts_with("seed-") {
             assert!(out.messages > 0, "{name}: no message taken");
             assert_eq!(out.refused, 0, "{name}: a signed frame was refused");
         }
         if name.starts_with("garbage-") {
-            assert_eq!((out.messages, out.actuator_messages), (0, 0), "{name}: {out:?}");
+            assert_eq!(
+                (out.messages, out.actuator_messages),
+                (0, 0),
+                "{name}: {out:?}"
+            );
             assert!(out.refused > 0, "{name}: nothing refused");
         }
         if name.starts_with("replay-") {

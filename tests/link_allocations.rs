@@ -9,6 +9,9 @@
 //! (b) MAVLink HIL over TCP: HIL_ACTUATOR_CONTROLS in → 4 ms of steps → HIL_SENSOR,
 //!     HIL_GPS, HIL_STATE_QUATERNION, ODOMETRY, DISTANCE_SENSOR… out, through the tokio
 //!     transport and `hil_runner::serve`'s lockstep.
+//! (c) The same HIL link signed (`--signing-key`): every frame out signed, every frame in
+//!     checked (the crate's SigningData: its timestamps and per-stream table, a frame's
+//!     SHA-256), with the scripted PX4 signing with the same key.
 
 mod common;
 use common::*;
@@ -63,6 +66,7 @@ static GLOBAL: Counting = Counting;
 
 static ARDUPILOT: AtomicU64 = AtomicU64::new(0);
 static HIL: AtomicU64 = AtomicU64::new(0);
+static SIGNED: AtomicU64 = AtomicU64::new(0);
 
 const WARMUP: u32 = 1_500;
 const FRAMES: u32 = 5_000;
@@ -126,16 +130,30 @@ fn the_ardupilot_json_lockstep_allocates_nothing_per_frame() {
 /// Serves `vehicle` on the MAVLink HIL link over TCP in a counted thread; plays PX4 in
 /// lockstep against it. Returns the allocations over the measured frames.
 fn hil_frames(vehicle: &str, depth: Option<f64>) -> u64 {
+    hil_frames_with(vehicle, depth, &HIL, None)
+}
+
+/// [`hil_frames`], counted into `counter`, both sides signed with `key` if there is one.
+fn hil_frames_with(
+    vehicle: &str,
+    depth: Option<f64>,
+    counter: &'static AtomicU64,
+    key: Option<[u8; 32]>,
+) -> u64 {
+    use marine_sitl::link::signing::{LinkSigning, SigningKey};
+    let signing = |link_id| key.map(|k| Arc::new(LinkSigning::new(&SigningKey::new(k), link_id)));
+    let (ours, theirs) = (signing(1), signing(9));
     let vehicle = load_at(vehicle, depth);
     let controls = mid_controls(&vehicle);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     let (tx, rx) = std::sync::mpsc::channel();
     let handle = std::thread::spawn(move || {
-        count(&HIL);
+        count(counter);
         let mut sim = Simulation::new(vehicle, 1000);
         let sensors = SensorSuite::for_vehicle(&sim.vehicle, Some(7)).unwrap();
         let mut session = HilSession::new(sensors, sim.vehicle.kind, 1_700_000_000_000_000);
+        session.sign_with(ours);
         let clock = ClockOptions {
             speedup: None,
             // Long: a loaded machine's pause must not be stepped over as a lost reply.
@@ -161,17 +179,18 @@ fn hil_frames(vehicle: &str, depth: Option<f64>) -> u64 {
             .await
             .unwrap();
         });
-        (sim, session.stats)
+        let refused = session.refused().map_or(0, |r| r.total());
+        (sim, session.stats, refused)
     });
     let addr = rx.recv_timeout(Duration::from_secs(5)).unwrap();
-    let mut px4 = ScriptedPx4::connect(addr, controls).unwrap();
+    let mut px4 = ScriptedPx4::connect_signed(addr, controls, theirs).unwrap();
     // 6 s of simulated time: GPS (5 Hz), the heartbeat (1 Hz) and every other stream have
     // been sent, and the DVL has pinged.
     for _ in 0..WARMUP {
         px4.round_trip().unwrap();
     }
     let others = px4.other_messages;
-    let before = HIL.load(Ordering::Relaxed);
+    let before = counter.load(Ordering::Relaxed);
     assert!(
         before > 0,
         "the server's thread is counted (its set-up allocates)"
@@ -180,11 +199,12 @@ fn hil_frames(vehicle: &str, depth: Option<f64>) -> u64 {
     for _ in 0..FRAMES {
         last = px4.round_trip().unwrap();
     }
-    let during = HIL.load(Ordering::Relaxed) - before;
+    let during = counter.load(Ordering::Relaxed) - before;
     let others = px4.other_messages - others;
     drop(px4);
     stop.store(true, Ordering::Relaxed);
-    let (sim, stats) = handle.join().unwrap();
+    let (sim, stats, refused) = handle.join().unwrap();
+    assert_eq!(refused, 0, "a signed frame was refused");
     // Lockstep held: one step of 4 ms per frame, never a timeout, nothing malformed, and
     // the other streams were going out meanwhile.
     assert_eq!(stats.lockstep_timeouts, 0);
@@ -211,4 +231,11 @@ fn the_mavlink_hil_lockstep_allocates_nothing_per_frame() {
             "{vehicle}: {during} allocations in {FRAMES} frames"
         );
     }
+}
+
+#[test]
+fn the_signed_mavlink_hil_lockstep_allocates_nothing_per_frame() {
+    // Every frame signed on the way out and checked on the way in, both ways.
+    let during = hil_frames_with("bluerov2.toml", Some(8.0), &SIGNED, Some([0x5a; 32]));
+    assert_eq!(during, 0, "signed: {during} allocations in {FRAMES} frames");
 }

@@ -187,6 +187,16 @@ pub struct ScriptedPx4 {
 impl ScriptedPx4 {
     /// Connects to `addr`, says HEARTBEAT and waits for the first HIL_SENSOR.
     pub fn connect(addr: SocketAddr, controls: [f32; 16]) -> io::Result<Self> {
+        Self::connect_signed(addr, controls, None)
+    }
+
+    /// The same on a signed link: signs what it sends with `signing` and takes only frames
+    /// signed with the same key.
+    pub fn connect_signed(
+        addr: SocketAddr,
+        controls: [f32; 16],
+        signing: Option<std::sync::Arc<crate::link::signing::LinkSigning>>,
+    ) -> io::Result<Self> {
         let stream = TcpStream::connect(addr)?;
         stream.set_nodelay(true)?;
         stream.set_read_timeout(Some(REPLY_TIMEOUT))?;
@@ -200,6 +210,7 @@ impl ScriptedPx4 {
             sensor_time_us: 0,
             other_messages: 0,
         };
+        crate::link::mavlink_codec::sign_endpoint(&mut px4.encoder, &mut px4.decoder, signing);
         px4.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             mavtype: MavType::MAV_TYPE_SUBMARINE,
             autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
