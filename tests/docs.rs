@@ -131,5 +131,6 @@ page_test!(sea_and_faults, "docs/sea-and-faults.md", 2);
 page_test!(navigation, "docs/navigation.md", 0);
 page_test!(speed, "docs/speed.md", 1);
 page_test!(robustness, "docs/robustness.md", 2);
+page_test!(signing, "docs/signing.md", 3);
 page_test!(physics, "docs/physics.md", 0);
 page_test!(protocols, "docs/protocols.md", 0);

@@ -1205,6 +1205,155 @@ fn px4_uuv_1022_bluerov2_heavy() {
     matrix(case, 17);
 }
 
+/// ArduSub with signing set up by `launch --signing-key` (SETUP_SIGNING), navigating on the
+/// side channel (`--dvl`, the ROV started at 9 m where the acoustic fixes are): (a) every
+/// endpoint signed with the key, ArduSub takes the side channel's signed GPS_INPUT (a 3D fix
+/// from `GPS 1: detected MAV`) and VISION_POSITION_DELTA (its EKF fuses odometry); (b) the
+/// same but the side channel unsigned (a scenario's `[signing.side_channel] unsigned =
+/// true`): ArduSub drops all of it, no fix, no odometry, its EKF without a horizontal
+/// position. Read on its SERIAL0, which ArduPilot keeps open to unsigned ground stations.
+#[test]
+fn ardusub_takes_the_signed_side_channel_and_ignores_it_unsigned() {
+    if ardupilot_dir().is_none() {
+        eprintln!("skipped the signed side channel: set ARDUPILOT_DIR to an ArduPilot tree built for SITL");
+        return;
+    }
+    if !pymavlink_available("the signed side channel") {
+        return;
+    }
+    let signed = signed_side_channel_run(33, false);
+    let unsigned = signed_side_channel_run(34, true);
+    let flags = |r: &serde_json::Value| r["ekf_flags"].as_u64().unwrap_or(0);
+    let texts = |r: &serde_json::Value| r["texts"].to_string();
+    // EKF_STATUS_REPORT: 16 = EKF_POS_HORIZ_ABS (an absolute horizontal position).
+    println!(
+        "INTEROP|signing|ArduSub|signed side channel|{}|best GPS fix {} ({} 3D fixes), EKF flags {:#x}, odometry fused: {}; the simulator refused {}",
+        if signed.0["best_fix"].as_u64() >= Some(3) { "PASS" } else { "FAIL" },
+        signed.0["best_fix"], signed.0["fixes_3d"], flags(&signed.0),
+        signed.1.contains("fusing odometry"), signed.2
+    );
+    println!(
+        "INTEROP|signing|ArduSub|unsigned side channel|{}|best GPS fix {} ({} 3D fixes), EKF flags {:#x}, odometry fused: {}",
+        if unsigned.0["best_fix"].as_u64() < Some(3) { "PASS" } else { "FAIL" },
+        unsigned.0["best_fix"], unsigned.0["fixes_3d"], flags(&unsigned.0),
+        unsigned.1.contains("fusing odometry")
+    );
+    assert!(
+        signed.0["best_fix"].as_u64() >= Some(3),
+        "signed: {}",
+        signed.0
+    );
+    assert!(flags(&signed.0) & 16 != 0, "signed: {}", signed.0);
+    assert!(signed.1.contains("fusing odometry"), "signed: {}", signed.1);
+    assert!(
+        texts(&signed.0).contains("GPS 1: detected MAV")
+            || signed.1.contains("GPS 1: detected MAV")
+    );
+    assert!(
+        unsigned.0["best_fix"].as_u64() < Some(3),
+        "unsigned: {}",
+        unsigned.0
+    );
+    assert_eq!(flags(&unsigned.0) & 16, 0, "unsigned: {}", unsigned.0);
+    assert!(
+        !unsigned.1.contains("fusing odometry"),
+        "unsigned: {}",
+        unsigned.1
+    );
+    assert!(
+        !unsigned.1.contains("GPS 1: detected MAV"),
+        "unsigned: {}",
+        unsigned.1
+    );
+}
+
+/// One launch of the BlueROV2 on the side channel with a key; the side channel unsigned if
+/// asked. Returns what a ground station read for 20 s once it was ready, ArduSub's
+/// STATUSTEXTs (launch's statustext.log), and the simulator's last word on its refusals.
+fn signed_side_channel_run(
+    instance: u16,
+    side_channel_unsigned: bool,
+) -> (serde_json::Value, String, String) {
+    use std::os::unix::fs::PermissionsExt;
+    let scratch = std::env::temp_dir().join(format!(
+        "marine-sitl-interop-signing-{}-{instance}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(&scratch).unwrap();
+    let key = scratch.join("sim.key");
+    std::fs::write(&key, [0x6b; 32]).unwrap();
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let scenario = scratch.join("signing.toml");
+    std::fs::write(
+        &scenario,
+        if side_channel_unsigned {
+            "[signing.side_channel]\nunsigned = true\n"
+        } else {
+            "description = \"every endpoint signed with --signing-key\"\n"
+        },
+    )
+    .unwrap();
+    let run_dir = scratch.join("run");
+    let mut launch = Launched(
+        Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+            .args(["launch", "bluerov2", "--dvl", "--start=0,0,9", "--instance"])
+            .arg(instance.to_string())
+            .arg("--run-dir")
+            .arg(&run_dir)
+            .arg("--signing-key")
+            .arg(&key)
+            .arg("--scenario")
+            .arg(&scenario)
+            .args(["--ready-timeout", "120", "--exit-after", "200"])
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(scratch.join("launch.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let ready = {
+        use std::io::BufRead;
+        let stdout = launch.0.stdout.take().unwrap();
+        let mut lines = std::io::BufReader::new(stdout).lines();
+        let first = lines.next().and_then(Result::ok).unwrap_or_default();
+        std::thread::spawn(move || lines.for_each(drop));
+        first
+    };
+    assert!(
+        ready.starts_with("ready after"),
+        "launch was never ready: {ready}"
+    );
+    let out = Command::new("python3")
+        .arg(repo().join("tests/scripts/nav_probe.py"))
+        .args([
+            format!("tcp:127.0.0.1:{}", 5760 + 10 * instance),
+            "20".into(),
+        ])
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let stopped = launch.stop();
+    assert!(
+        stopped.is_some_and(|s| s.success()),
+        "launch did not stop cleanly"
+    );
+    let texts =
+        std::fs::read_to_string(run_dir.join("ardupilot/statustext.log")).unwrap_or_default();
+    let events = std::fs::read_to_string(run_dir.join("simulator.log")).unwrap_or_default();
+    let refused = events
+        .lines()
+        .filter(|l| l.starts_with("side channel: refused"))
+        .last()
+        .unwrap_or("side channel: (unsigned: nothing checked)")
+        .to_string();
+    let record = std::fs::read_to_string(run_dir.join("run.json")).unwrap();
+    assert!(record.contains("SETUP_SIGNING"), "{record}");
+    assert!(!record.contains("6b6b6b6b"), "the key is in run.json");
+    let _ = std::fs::remove_dir_all(&scratch);
+    (report, texts, refused)
+}
+
 /// The commands of README.md and docs/ that need ArduPilot (`sh ardupilot` blocks: launch,
 /// setup, ArduPilot by hand, the pilot), run as the page shows them: the docs cannot drift from
 /// what the real autopilot does.

@@ -313,9 +313,37 @@ def import_mavutil():
     return mavutil
 
 
-def open_link(mavutil, connect):
+def read_signing_key(args):
+    """The key of `--signing-key FILE` (32 bytes or 64 hex digits) or the SHA-256 of
+    `--signing-passphrase-file FILE`'s first line (MAVProxy's), as marine-sitl reads them."""
+    import hashlib
+    path = args.signing_key or args.signing_passphrase_file
+    if path is None:
+        return None
     try:
-        return mavutil.mavlink_connection(connect, source_system=1, source_component=1)
+        raw = open(path, "rb").read()
+    except OSError as e:
+        raise UsageError(f"{path}: {e.strerror}")
+    if args.signing_passphrase_file:
+        return hashlib.sha256(raw.splitlines()[0] if raw else b"").digest()
+    if len(raw) == 32:
+        return raw
+    try:
+        key = bytes.fromhex(raw.decode("ascii").strip())
+    except (UnicodeDecodeError, ValueError):
+        key = b""
+    if len(key) != 32:
+        raise UsageError(f"--signing-key {path}: not a key (expected 32 bytes or 64 hex digits)")
+    return key
+
+
+def open_link(mavutil, connect, key=None):
+    try:
+        link = mavutil.mavlink_connection(connect, source_system=1, source_component=1)
+        if key is not None:
+            # Everything sent signed; only frames signed with the key taken.
+            link.setup_signing(key, sign_outgoing=True)
+        return link
     except OSError as e:
         raise LinkError(f"--connect {connect}: {e.strerror or e}")
     except Exception as e:  # pymavlink raises bare Exceptions for a malformed string
@@ -417,7 +445,7 @@ class Observer:
 
 def drive(args, pattern, env, out_writer):
     mavutil = import_mavutil()
-    link = open_link(mavutil, args.connect)
+    link = open_link(mavutil, args.connect, read_signing_key(args))
     watch = Observer(env, out_writer, pattern.width)
     end = args.duration if args.duration is not None else pattern.end()
     timeout = args.timeout if args.timeout is not None else 10.0 + 3.0 * end
@@ -515,6 +543,8 @@ def parse_args(argv):
     p.add_argument("--home", metavar="LAT,LON[,ALT]", help="origin of north/east/down (default: the first position received)")
     p.add_argument("--out", metavar="FILE.csv", help="save the state received (columns as marine-sitl simulate --out)")
     p.add_argument("--timeout", type=float, help="give up after this many wall seconds (default 10 + 3 × duration)")
+    p.add_argument("--signing-key", metavar="FILE", help="sign with this MAVLink 2 key (32 bytes or 64 hex digits), as marine-sitl run --signing-key")
+    p.add_argument("--signing-passphrase-file", metavar="FILE", help="sign with the key made from this file's passphrase (SHA-256, as MAVProxy)")
     args = p.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv))
     if args.duration is not None and not 0.0 < args.duration < math.inf:
         raise UsageError(f"--duration {args.duration:g}: must be a positive number of seconds")

@@ -44,6 +44,7 @@ pub const PAGES: &[&str] = &[
     "docs/navigation.md",
     "docs/speed.md",
     "docs/robustness.md",
+    "docs/signing.md",
     "docs/physics.md",
     "docs/protocols.md",
 ];
