@@ -1268,7 +1268,7 @@ fn ardusub_takes_the_signed_side_channel_and_ignores_it_unsigned() {
 }
 
 /// One launch of the BlueROV2 on the side channel with a key; the side channel unsigned if
-/// asked. Returns what a ground station read for 20 s once it was ready, ArduSub's
+/// asked. Returns what a ground station read for 20 s from 30 s after the start, ArduSub's
 /// STATUSTEXTs (launch's statustext.log), and the simulator's last word on its refusals.
 fn signed_side_channel_run(
     instance: u16,
@@ -1305,24 +1305,17 @@ fn signed_side_channel_run(
             .arg(&key)
             .arg("--scenario")
             .arg(&scenario)
-            .args(["--ready-timeout", "120", "--exit-after", "200"])
+            .args(["--exit-after", "120"])
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(scratch.join("launch.log")).unwrap())
             .spawn()
             .unwrap(),
     );
-    let ready = {
-        use std::io::BufRead;
-        let stdout = launch.0.stdout.take().unwrap();
-        let mut lines = std::io::BufReader::new(stdout).lines();
-        let first = lines.next().and_then(Result::ok).unwrap_or_default();
-        std::thread::spawn(move || lines.for_each(drop));
-        first
-    };
-    assert!(
-        ready.starts_with("ready after"),
-        "launch was never ready: {ready}"
-    );
+    // Not waited for its readiness: without a position ArduSub never passes its pre-arm
+    // checks. Its EKF has had 30 s (it is ready after about 24 s when it navigates).
+    let mut stdout = launch.0.stdout.take().unwrap();
+    std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
+    std::thread::sleep(Duration::from_secs(30));
     let out = Command::new("python3")
         .arg(repo().join("tests/scripts/nav_probe.py"))
         .args([
@@ -1343,8 +1336,7 @@ fn signed_side_channel_run(
     let events = std::fs::read_to_string(run_dir.join("simulator.log")).unwrap_or_default();
     let refused = events
         .lines()
-        .filter(|l| l.starts_with("side channel: refused"))
-        .last()
+        .rfind(|l| l.starts_with("side channel: refused"))
         .unwrap_or("side channel: (unsigned: nothing checked)")
         .to_string();
     let record = std::fs::read_to_string(run_dir.join("run.json")).unwrap();
