@@ -1260,8 +1260,11 @@ fn ardusub_takes_the_signed_side_channel_and_ignores_it_unsigned() {
         "unsigned: {}",
         unsigned.1
     );
+    // (`GPS 1: detected MAV` may still be there: ArduSub takes what comes in the second
+    // before launch gives it the key. Then nothing: no fix, no odometry, and its pre-arm
+    // checks say so: `PreArm: VisOdom: not healthy`, `Rangefinder 1: No Data`.)
     assert!(
-        !unsigned.1.contains("GPS 1: detected MAV"),
+        unsigned.1.contains("VisOdom: not healthy"),
         "unsigned: {}",
         unsigned.1
     );
