@@ -266,6 +266,9 @@ fn the_run_command_serves_ardupilot_end_to_end() {
     for f in 0..=400 {
         ap.exchange(400, f, &[1380, 1380, 1620, 1620, 1500, 1500]);
     }
+    // Every socket it binds, named once at start: by default only the JSON link's.
+    let listening = lines.next().unwrap().unwrap();
+    assert_eq!(listening, format!("listening: udp {addr} (ArduPilot JSON)"));
     let connected = lines.next().unwrap().unwrap();
     assert!(connected.contains("connected from"), "{connected}");
     child.kill().unwrap();
