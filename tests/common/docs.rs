@@ -45,6 +45,7 @@ pub const PAGES: &[&str] = &[
     "docs/speed.md",
     "docs/robustness.md",
     "docs/campaigns.md",
+    "docs/signing.md",
     "docs/physics.md",
     "docs/protocols.md",
 ];
