@@ -5,7 +5,7 @@
 //! every way a user can (SIGINT, SIGTERM, `--exit-after`), kill the autopilot and `launch`
 //! outright, and check each time that nothing they started is left running.
 //!
-//! Each test has its own instance number (60–69), so its own ports. The real autopilots go
+//! Each test has its own instance number (20–29: campaigns take 60–99), so its own ports. The real autopilots go
 //! through `launch` in tests/interop.rs.
 
 mod common;
@@ -296,7 +296,7 @@ fn run_json(run_dir: &Path) -> serde_json::Value {
 #[test]
 fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_ran() {
     let dir = scratch("sigint");
-    let launch = Launch::start(&dir, 60, "", &["--foxglove=127.0.0.1:0"]);
+    let launch = Launch::start(&dir, 20, "", &["--foxglove=127.0.0.1:0"]);
     let ready = launch.wait_ready(Duration::from_secs(60));
     let pid = launch.autopilot_pid();
     assert!(ready[0].starts_with("ready after"), "{ready:?}");
@@ -306,7 +306,7 @@ fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_
     );
     let text = ready.join("\n");
     assert!(
-        text.contains("ground station  tcp:127.0.0.1:6360"),
+        text.contains("ground station  tcp:127.0.0.1:5960"),
         "{text}"
     );
     assert!(
@@ -314,10 +314,10 @@ fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_
         "{text}"
     );
     assert!(text.contains("run directory"), "{text}");
-    // What the autopilot was started with: the interop matrix's command line, moved by -I 60.
+    // What the autopilot was started with: the interop matrix's command line, moved by -I 20.
     let args = std::fs::read_to_string(launch.run_dir.join("ardupilot/fake.args")).unwrap();
     for part in [
-        "-w --model JSON:127.0.0.1 --speedup 1 -I 60 --home -35.363262,149.165237,0,0",
+        "-w --model JSON:127.0.0.1 --speedup 1 -I 20 --home -35.363262,149.165237,0,0",
         "/params/1-sub.parm,",
         "/params/2-bluerov2.parm --serial0 tcp:0 --serial2 tcp:3",
     ] {
@@ -342,7 +342,7 @@ fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_
     assert!(record["ready"].is_string() && record["ended"].is_string());
     let sim = record["simulator"]["command_line"].as_str().unwrap();
     assert!(
-        sim.starts_with("marine-sitl run builtin:/params/vehicles/bluerov2.toml --instance 60"),
+        sim.starts_with("marine-sitl run builtin:/params/vehicles/bluerov2.toml --instance 20"),
         "{sim}"
     );
     assert_eq!(
@@ -358,7 +358,7 @@ fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_
     let truth = std::fs::read_to_string(run_dir.join("truth.csv")).unwrap();
     assert!(truth.lines().count() > 10, "the truth log has rows");
     let output = std::fs::read_to_string(run_dir.join("ardupilot/output.log")).unwrap();
-    assert!(output.contains("fake autopilot: instance 60"), "{output}");
+    assert!(output.contains("fake autopilot: instance 20"), "{output}");
     let texts = std::fs::read_to_string(run_dir.join("ardupilot/statustext.log")).unwrap();
     assert!(texts.contains("PreArm: fake autopilot warming up"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -367,7 +367,7 @@ fn ready_endpoints_then_sigint_stops_everything_and_the_run_directory_says_what_
 #[test]
 fn sigterm_stops_it_and_an_autopilot_that_ignores_sigterm_is_killed_after_2_s() {
     let dir = scratch("sigterm");
-    let launch = Launch::start(&dir, 61, "ignore-term", &["--quiet"]);
+    let launch = Launch::start(&dir, 21, "ignore-term", &["--quiet"]);
     launch.wait_ready(Duration::from_secs(60));
     let pid = launch.autopilot_pid();
     let asked = Instant::now();
@@ -393,7 +393,7 @@ fn sigterm_stops_it_and_an_autopilot_that_ignores_sigterm_is_killed_after_2_s() 
 #[test]
 fn the_autopilot_killed_outright_is_reported_with_its_last_lines_and_launch_fails() {
     let dir = scratch("killed");
-    let launch = Launch::start(&dir, 62, "", &[]);
+    let launch = Launch::start(&dir, 22, "", &[]);
     launch.wait_ready(Duration::from_secs(60));
     let pid = launch.autopilot_pid();
     // SAFETY: kill has no memory effects.
@@ -408,7 +408,7 @@ fn the_autopilot_killed_outright_is_reported_with_its_last_lines_and_launch_fail
     );
     assert!(err.contains("signal: 9"), "{err}");
     assert!(err.contains("Its last lines:\n  | "), "{err}");
-    assert!(err.contains("fake autopilot: instance 62"), "{err}");
+    assert!(err.contains("fake autopilot: instance 22"), "{err}");
     assert_gone(pid, Duration::from_secs(1));
     let record = run_json(&run_dir);
     assert!(record["exit_reason"]
@@ -421,7 +421,7 @@ fn the_autopilot_killed_outright_is_reported_with_its_last_lines_and_launch_fail
 #[test]
 fn restart_starts_a_dead_autopilot_again() {
     let dir = scratch("restart");
-    let launch = Launch::start(&dir, 63, "die-once", &["--restart"]);
+    let launch = Launch::start(&dir, 23, "die-once", &["--restart"]);
     // The first one dies 0.3 s after it started, before it is ready; the second lives.
     launch.wait_ready(Duration::from_secs(60));
     let pid = launch.autopilot_pid();
@@ -441,7 +441,7 @@ fn restart_starts_a_dead_autopilot_again() {
 #[test]
 fn launch_killed_outright_takes_the_autopilot_with_it() {
     let dir = scratch("sigkill");
-    let launch = Launch::start(&dir, 64, "ignore-term", &["--quiet"]);
+    let launch = Launch::start(&dir, 24, "ignore-term", &["--quiet"]);
     launch.wait_ready(Duration::from_secs(60));
     let pid = launch.autopilot_pid();
     launch.signal(libc::SIGKILL);
@@ -455,7 +455,7 @@ fn launch_killed_outright_takes_the_autopilot_with_it() {
 #[test]
 fn a_vehicle_that_never_gets_ready_fails_after_ready_timeout_saying_why() {
     let dir = scratch("never");
-    let launch = Launch::start(&dir, 65, "never-ready", &["--ready-timeout", "3"]);
+    let launch = Launch::start(&dir, 25, "never-ready", &["--ready-timeout", "3"]);
     let pid = launch.autopilot_pid();
     let (code, err, run_dir) = launch.finish(Duration::from_secs(20));
     assert_eq!(code, Some(1), "{err}");
@@ -471,7 +471,7 @@ fn a_vehicle_that_never_gets_ready_fails_after_ready_timeout_saying_why() {
 #[test]
 fn exit_after_stops_it_on_time() {
     let dir = scratch("exit-after");
-    let launch = Launch::start(&dir, 66, "", &["--exit-after", "4", "--quiet"]);
+    let launch = Launch::start(&dir, 26, "", &["--exit-after", "4", "--quiet"]);
     let pid = launch.autopilot_pid();
     let (code, err, run_dir) = launch.finish(Duration::from_secs(20));
     assert_eq!(code, Some(0), "{err}");
@@ -553,7 +553,7 @@ fn setup_remembers_a_build_that_launch_then_finds() {
             "launch",
             "bluerov2",
             "--instance",
-            "67",
+            "27",
             "--exit-after",
             "3",
             "--quiet",
