@@ -7,6 +7,8 @@
 
 mod common;
 use common::*;
+#[path = "common/fake_ardupilot.rs"]
+mod fake_ardupilot;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
@@ -53,6 +55,85 @@ fn verdicts(dir: &Path) -> Vec<(String, String, String)> {
 }
 
 const OPEN_LOOP: &str = "campaigns/otter_open_loop_seakeeping.toml";
+
+/// The scripted ArduPilot of tests/common/fake_ardupilot.rs, started by the cases' launch.
+#[test]
+#[ignore = "the scripted autopilot that the campaign tests' cases start; not a test of its own"]
+fn fake_autopilot() {
+    fake_ardupilot::run();
+}
+
+#[test]
+fn cases_that_hang_crash_or_cannot_be_flown_are_errors_and_the_campaign_goes_on() {
+    let dir = scratch("errors");
+    let tree = fake_ardupilot::fake_tree(&dir);
+    let campaign = dir.join("c.toml");
+    std::fs::write(
+        &campaign,
+        "name = \"errors\"\n[[vehicle]]\nfile = \"bluerov2\"\nautopilot = \"ardupilot\"\n\
+         [seeds]\ncount = 2\n[mission]\nmode = \"MANUAL\"\nphases = [\"hold:1:0,0,0,0\"]\ntime_limit_s = 6\n",
+    )
+    .unwrap();
+    // How each kind of trouble is worded, by the scripted autopilot's mode.
+    for (mode, says) in [
+        (
+            "never-ready",
+            "stopped at its time limit (6 s) before the autopilot was ready",
+        ),
+        ("die-once", "launch failed before the autopilot was ready"),
+        // Ready on its SERIAL2, but it answers no pilot on SERIAL0.
+        (
+            "",
+            "the pilot could not fly: no heartbeat from the autopilot",
+        ),
+    ] {
+        let out = dir.join(format!("out-{mode}"));
+        let started = Instant::now();
+        let o = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+            .args(["campaign", "run"])
+            .arg(&campaign)
+            .arg("--out")
+            .arg(&out)
+            .args(["-j", "2", "--quiet"])
+            .env("ARDUPILOT_DIR", &tree)
+            .env("XDG_CONFIG_HOME", dir.join("config"))
+            .env(fake_ardupilot::MODE, mode)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{mode}: {err}");
+        assert!(
+            err.contains("2 of 2 cases could not be judged"),
+            "{mode}: {err}"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "{mode}: the time limit held"
+        );
+        for id in ["0000", "0001"] {
+            let r: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(out.join(format!("cases/{id}.json"))).unwrap(),
+            )
+            .unwrap();
+            assert_eq!(r["verdict"], "error", "{mode}");
+            let e = r["error"].as_str().unwrap();
+            assert!(e.contains(says), "{mode}: {e}");
+        }
+    }
+    // Nothing of the scripted autopilot is left running: no process of this binary's
+    // `fake_autopilot`.
+    let exe = std::env::current_exe().unwrap().display().to_string();
+    let o = Command::new("pgrep")
+        .args(["-f", &format!("{exe} --exact fake_autopilot")])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stdout).trim().is_empty(),
+        "left running: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
 
 #[test]
 fn bad_campaign_files_are_refused_at_their_line_with_their_key() {
@@ -344,6 +425,20 @@ fn an_open_loop_campaign_gives_the_same_results_locally_sharded_and_on_slurm() {
     assert_eq!(
         failed as usize,
         reference.iter().filter(|r| r.1 == "fail").count()
+    );
+    // Against a baseline: the shards' run is the same, case by case.
+    let o = marine_sitl(&[
+        "campaign",
+        "report",
+        local.to_str().unwrap(),
+        "--baseline",
+        sharded.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let html = std::fs::read_to_string(local.join("report.html")).unwrap();
+    assert!(
+        html.contains("18 cases in both; 0 changed verdict."),
+        "the baseline section"
     );
     let csv = std::fs::read_to_string(local.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 19);

@@ -293,8 +293,8 @@ impl Pilot {
         // The autopilot's own heartbeat.
         let found = Instant::now();
         while self.target == (0, 0) {
-            if found.elapsed() > Duration::from_secs(60) {
-                return Err(Stop("no heartbeat".into()));
+            if found.elapsed() > Duration::from_secs(60) || Instant::now() > self.deadline {
+                return Err(Stop("no heartbeat from the autopilot".into()));
             }
             self.pump(Duration::from_millis(100));
         }
