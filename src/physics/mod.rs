@@ -8,6 +8,7 @@ pub mod hydrodynamics;
 pub mod integrator;
 pub mod marine;
 pub mod state;
+pub mod tether;
 pub mod wheeled;
 pub mod wind_load;
 

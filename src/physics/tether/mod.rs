@@ -1,0 +1,71 @@
+//! A tether: an ROV's umbilical (or any cable) from a fixed point topside to a point of the
+//! vehicle, as a lumped-mass line in the water (docs/tether.md).
+//!
+//! - [`line`]: the lumped-mass model of Hall & Goupee (2015) — nodes with weight, buoyancy,
+//!   added mass and Morison drag, segments with axial elasticity and internal damping that never
+//!   push, seabed contact — and its state, which RK4 integrates.
+//! - [`catenary`]: the closed forms of a cable at rest (the elastic catenary; a neutral cable
+//!   across a current) the tests compare with, and the first guess of the shape at rest.
+//! - [`statics`]: the shape at rest between two fixed ends (dynamic relaxation).
+//! - [`modes`]: the natural periods and the sub-step the line needs.
+//!
+//! The coupling to the vehicle's step lives with the simulation (src/tether_run.rs): physics
+//! knows neither the sea nor the links.
+
+pub mod catenary;
+pub mod line;
+pub mod modes;
+pub mod statics;
+
+pub use line::{
+    Cable, CableRate, End, Line, LineProperties, NodeFlow, SlackRule, Water, MAX_SEGMENTS,
+};
+
+use nalgebra::Vector3;
+
+/// A tether as a vehicle file (or a scenario) gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tether {
+    pub props: LineProperties,
+    /// Unstretched length out at the start (m).
+    pub length: f64,
+    pub segments: usize,
+    /// Where it is made fast on the vehicle (m, FRD from CO).
+    pub attachment: Vector3<f64>,
+    /// The fixed top end: a dock, a pier, a boat at anchor (m, NED from home).
+    pub top: Vector3<f64>,
+    /// What the winch can pay out to and haul in to (m): the drum's full length is the taut
+    /// limit; without a winch both are the length.
+    pub min_length: f64,
+    pub max_length: f64,
+}
+
+impl Tether {
+    /// The line with `length` out, in equal segments.
+    pub fn line(&self, length: f64) -> Line {
+        Line {
+            props: self.props,
+            segments: self.segments,
+            segment_length: length / self.segments as f64,
+        }
+    }
+
+    /// Why the tether cannot reach a vehicle whose attachment point is at `attachment_ned`,
+    /// or cannot be where its top end is, if so.
+    pub fn refusal(&self, attachment_ned: &Vector3<f64>, water: &Water) -> Option<String> {
+        if self.top.z > water.seafloor_depth {
+            return Some(format!(
+                "the top end is {:.2} m down, below the seafloor at {:.2} m",
+                self.top.z, water.seafloor_depth
+            ));
+        }
+        let distance = (attachment_ned - self.top).norm();
+        if distance > self.length {
+            return Some(format!(
+                "the vehicle's attachment point starts {distance:.2} m from the top end at ({:.2}, {:.2}, {:.2}) m NED, farther than the {:.2} m of tether out",
+                self.top.x, self.top.y, self.top.z, self.length
+            ));
+        }
+        None
+    }
+}
