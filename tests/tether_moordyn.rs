@@ -127,7 +127,7 @@ fn replay(name: &str, moving_top: bool, slack: SlackRule) -> Errors {
     } else {
         NodeFlow::uniform(r.current)
     };
-    let modes = Modes::of(&line, &r.water, 10.0);
+    let modes = Modes::of(&line, &r.water, 10.0, true);
     let substeps = std::env::var("TETHER_SUBSTEPS")
         .ok()
         .and_then(|s| s.parse().ok())

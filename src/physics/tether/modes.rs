@@ -29,8 +29,8 @@ pub struct Modes {
     /// slack.
     pub first_string_period: f64,
     pub mean_tension: f64,
-    /// The seabed contact's stiffest eigenvalue's magnitude (1/s).
-    pub seabed_rate: f64,
+    /// The seabed contact's stiffest eigenvalue's magnitude (1/s), if the line reaches it.
+    pub seabed_rate: Option<f64>,
     /// The longest stable RK4 step of the line (s), and the one it takes.
     pub max_step: f64,
     pub substep: f64,
@@ -46,7 +46,8 @@ fn eigenvalue(omega: f64, zeta: f64) -> Complex<f64> {
 }
 
 impl Modes {
-    pub fn of(line: &Line, water: &Water, mean_tension: f64) -> Self {
+    /// The modes of `line` under `mean_tension` (N), with the seabed's if it `reaches_seabed`.
+    pub fn of(line: &Line, water: &Water, mean_tension: f64, reaches_seabed: bool) -> Self {
         let p = &line.props;
         let l = line.segment_length;
         let length = line.length();
@@ -63,9 +64,11 @@ impl Modes {
             p.seabed_damping * p.diameter * l,
         );
         let omega_b = (kb / m_n).sqrt();
-        let seabed = eigenvalue(omega_b, cb / m_n / (2.0 * omega_b.max(1e-300)));
-        let max_step = [axial, seabed]
+        let seabed =
+            reaches_seabed.then(|| eigenvalue(omega_b, cb / m_n / (2.0 * omega_b.max(1e-300))));
+        let max_step = [Some(axial), seabed]
             .into_iter()
+            .flatten()
             .filter_map(rk4_max_step)
             .fold(f64::INFINITY, f64::min);
         let string_speed = (mean_tension.max(0.0) / normal_per_m).sqrt();
@@ -79,7 +82,7 @@ impl Modes {
                 f64::INFINITY
             },
             mean_tension,
-            seabed_rate: seabed.norm(),
+            seabed_rate: seabed.map(|l| l.norm()),
             max_step,
             substep: SUBSTEP_FRACTION * max_step,
         }
