@@ -25,6 +25,7 @@ pub mod sensors;
 pub mod sim;
 pub mod stability;
 pub mod start;
+pub mod tether_run;
 pub mod vehicle;
 pub mod view;
 

@@ -7,6 +7,7 @@ use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::{rk4_advance, rk4_stages, Integrable, Rk4Step};
 use crate::sea::{LocalSea, Sea, SeaSpec};
+use crate::tether_run::{TetherRun, WinchWindow};
 use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, StepThrust, Vehicle};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
@@ -68,6 +69,9 @@ pub struct Simulation {
     last_step_from_us: Option<u64>,
     /// The step's table thrusters as one matrix, formed in place at every step.
     thrust: StepThrust,
+    /// The vehicle's tether, if it has one: its line, stepped with the vehicle
+    /// (src/tether_run.rs).
+    tether: Option<Box<TetherRun>>,
 }
 
 impl Simulation {
@@ -94,9 +98,32 @@ impl Simulation {
             },
             last_step_from_us: None,
             thrust: StepThrust::empty(),
+            tether: None,
         };
+        sim.tether = TetherRun::new(&sim.vehicle, &sim.state.body).map(Box::new);
         sim.settle_instant_actuators();
         sim
+    }
+
+    /// The vehicle's tether, if it has one.
+    pub fn tether(&self) -> Option<&TetherRun> {
+        self.tether.as_deref()
+    }
+
+    /// Pay-out and haul-in on the tether's winch over the run (nothing without a tether).
+    pub fn set_winch(&mut self, windows: Vec<WinchWindow>) {
+        if let Some(t) = self.tether.as_mut() {
+            t.set_winch(windows);
+        }
+    }
+
+    /// The wrench (body axes) of everything applied from outside at `s`: the constant
+    /// external wrench and the tether's pull as it is now.
+    fn outside_wrench(&self, s: &SimState) -> Vector6<f64> {
+        match self.tether.as_deref() {
+            Some(t) => self.external_wrench + t.wrench(&t.end_force(), &s.body),
+            None => self.external_wrench,
+        }
     }
 
     /// Puts the vehicle in a sea (see src/sea/): from now on it sets the environment's water
@@ -121,6 +148,10 @@ impl Simulation {
             waterplane,
         ));
         self.update_sea(self.time_us, 0.0);
+        // The tether at rest again, in the current along its length.
+        if let Some(t) = self.tether.as_mut() {
+            t.settle_in(self.sea.as_ref(), &self.vehicle, &self.state.body);
+        }
     }
 
     pub fn sea(&self) -> Option<&Sea> {
@@ -143,6 +174,9 @@ impl Simulation {
         self.faults.restart();
         self.update_faults(0);
         self.settle_instant_actuators();
+        if let Some(t) = self.tether.as_mut() {
+            t.reset(&self.state.body);
+        }
     }
 
     /// Puts these faults on the timeline; those whose window holds the current time are
@@ -265,8 +299,29 @@ impl Simulation {
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         vehicle.step_thrust_into(&drive, &mut self.thrust);
         let thrust = &self.thrust;
-        rk4_stages(&self.state, h, &mut self.stages.k, |s, out| {
-            vehicle.derivative_into(s, &drive, external, Some(thrust), out);
+        // The tether's step first: its line sub-stepped with its end on the vehicle, which
+        // then feels the line's mean pull over the step (a force at the attachment point,
+        // turning with the body from stage to stage).
+        let pull = match self.tether.as_deref_mut() {
+            None => None,
+            Some(t) => {
+                let f0 = t.force_on(&self.state.body);
+                let outside = external + t.wrench(&f0, &self.state.body);
+                let d0 = &mut self.stages.k[0];
+                vehicle.derivative_into(&self.state, &drive, &outside, Some(thrust), d0);
+                let sea = self.sea.as_ref();
+                let mean = t.step(vehicle, &self.state.body, d0, &f0, sea, t_us, h);
+                Some((mean, t.tether().attachment))
+            }
+        };
+        rk4_stages(&self.state, h, &mut self.stages.k, |s, out| match &pull {
+            Some((f, arm)) => {
+                let outside = external + crate::tether_run::wrench_of(f, arm, &s.body);
+                vehicle.derivative_into(s, &drive, &outside, Some(thrust), out);
+            }
+            None => {
+                vehicle.derivative_into(s, &drive, external, Some(thrust), out);
+            }
         });
         // The step's start is kept beside its stages (for `state_at`, and to fall back on
         // if the step blows up), and the step's end written over the state: one copy of
@@ -276,7 +331,14 @@ impl Simulation {
         rk4_advance(&self.stages.start, &self.stages.k, h, &mut self.state);
         self.vehicle.settle_wheels(&mut self.state);
         // Before renormalising, which would turn a NaN quaternion into the identity.
-        if let Some(finding) = check_state(&self.state) {
+        let finding = check_state(&self.state).or_else(|| {
+            let bad = self.tether.as_deref().is_some_and(|t| !t.is_finite());
+            bad.then_some(crate::blow_up::Finding::NotFinite("tether"))
+        });
+        if let Some(finding) = finding {
+            if let Some(t) = self.tether.as_mut() {
+                t.abort();
+            }
             self.state = self.stages.start;
             self.blow_up = Some(Box::new(BlowUp::new(
                 &self.vehicle,
@@ -292,6 +354,9 @@ impl Simulation {
             return false;
         }
         self.state.after_step();
+        if let Some(t) = self.tether.as_mut() {
+            t.finish(&self.state.body);
+        }
         self.last_step_from_us = Some(t_us);
         self.charge_used_ah += drive.current * h / 3600.0;
         self.steps += 1;
@@ -351,9 +416,11 @@ impl Simulation {
 
     /// The vehicle as sensors and logs see it now.
     pub fn kinematics(&self) -> Kinematics {
-        let (d, submerged_fraction) =
-            self.vehicle
-                .derivative(&self.state, &self.drive(), &self.external_wrench);
+        let (d, submerged_fraction) = self.vehicle.derivative(
+            &self.state,
+            &self.drive(),
+            &self.outside_wrench(&self.state),
+        );
         let b = &self.state.body;
         let r = quat_to_matrix(&b.attitude);
         let mut acceleration_body = d.body.velocity_body + b.rates_body.cross(&b.velocity_body);

@@ -78,6 +78,9 @@ pub enum StartError {
     },
     #[error("a surface craft floats at its draft and trim: give D = 0, not {down}")]
     SurfaceDepth { down: f64 },
+    /// The vehicle's tether cannot reach it there (`[tether]`'s key and why).
+    #[error("its tether cannot reach it there: tether.{key}: {reason}")]
+    Tether { key: &'static str, reason: String },
     #[error("a ground robot starts on the ground: give D = 0, not {down}")]
     GroundDepth { down: f64 },
     #[error(transparent)]
@@ -244,11 +247,18 @@ impl Vehicle {
     pub fn place(&mut self, start: &Start) -> Result<(), StartError> {
         let file_yaw = self.initial.euler().yaw;
         let s = initial_from_start(&self.dynamics, &self.environment, start, file_yaw)?;
-        self.initial = BodyState {
+        let initial = BodyState {
             position_ned: s.position_ned,
             attitude: s.attitude,
             ..self.initial
         };
+        if let Some(t) = &self.tether {
+            let water = crate::physics::tether::Water::of(&self.environment);
+            if let Some((key, reason)) = t.refusal(&initial, &water) {
+                return Err(StartError::Tether { key, reason });
+            }
+        }
+        self.initial = initial;
         Ok(())
     }
 }

@@ -62,6 +62,8 @@ pub struct Vehicle {
     pub sensors: SensorsSection,
     /// How `launch` starts each autopilot for this vehicle.
     pub autopilots: AutopilotSetups,
+    /// An umbilical to a fixed point topside, if it has one.
+    pub tether: Option<crate::physics::tether::Tether>,
 }
 
 /// What the interop matrix proved for starting each autopilot with a vehicle (its file's

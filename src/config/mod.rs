@@ -9,6 +9,7 @@ mod actuator_schema;
 mod by_kind;
 pub mod schema;
 mod shapes;
+pub mod tether;
 pub mod validate;
 
 use std::path::{Path, PathBuf};

@@ -3,6 +3,7 @@
 //! See `params/vehicles/*.toml` for commented examples of every section.
 
 pub use super::actuator_schema::*;
+pub use super::tether::TetherSection;
 use super::{Mat3OrDiag, Mat6OrDiag};
 use serde::Deserialize;
 
@@ -41,6 +42,8 @@ pub struct VehicleFile {
     pub px4: Option<Px4Section>,
     #[serde(default)]
     pub sensors: SensorsSection,
+    /// An umbilical from a fixed point topside to the vehicle (docs/tether.md).
+    pub tether: Option<TetherSection>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

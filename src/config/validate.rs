@@ -323,6 +323,21 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
 
     check_sensors(&c, &file.sensors)?;
     let autopilots = build_autopilot_setups(&c, file, px4_airframe)?;
+    let tether = match &file.tether {
+        None => None,
+        Some(s) => {
+            if matches!(dynamics, Dynamics::Wheeled(_)) {
+                return Err(c.invalid("tether", "[tether] is for marine craft"));
+            }
+            let invalid = |key: &str, reason: String| c.invalid(&format!("tether.{key}"), reason);
+            let t = super::tether::build_tether(s, environment.water_density, &invalid)?;
+            let water = crate::physics::tether::Water::of(&environment);
+            if let Some((key, why)) = t.refusal(&initial, &water) {
+                return Err(invalid(key, why));
+            }
+            Some(t)
+        }
+    };
 
     Ok(Vehicle {
         name: file.vehicle.name.clone(),
@@ -341,6 +356,7 @@ pub fn build_vehicle(file: &VehicleFile, path: &Path) -> Result<Vehicle, ConfigE
         px4_airframe,
         sensors: file.sensors.clone(),
         autopilots,
+        tether,
     })
 }
 

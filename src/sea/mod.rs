@@ -25,7 +25,7 @@ use rand_pcg::Pcg64Mcg;
 use waves::{Seaway, SeawaySpec, Surface, WaterMotion};
 
 /// How often the wave kinematics at the vehicle are evaluated (µs).
-const WAVE_SAMPLE_US: u64 = 20_000;
+pub const WAVE_SAMPLE_US: u64 = 20_000;
 
 /// How the current changes with depth.
 #[derive(Debug, Clone, PartialEq)]
@@ -300,11 +300,21 @@ impl Sea {
     }
 
     fn current_at(&mut self, depth: f64, dt: f64) -> Vector3<f64> {
+        if self.spec.current.is_none() {
+            return self.base_current;
+        }
+        self.current_speed.step(dt, &mut self.rng);
+        self.current_direction.step(dt, &mut self.rng);
+        self.current_at_depth(depth)
+    }
+
+    /// The current at `depth` (m) now, its slow variation where the last step left it: what a
+    /// tether meets along its length.
+    pub fn current_at_depth(&self, depth: f64) -> Vector3<f64> {
         let Some(c) = &self.spec.current else {
             return self.base_current;
         };
-        let dv = self.current_speed.step(dt, &mut self.rng);
-        let dd = self.current_direction.step(dt, &mut self.rng);
+        let (dv, dd) = (self.current_speed.value, self.current_direction.value);
         let d = depth.max(0.0);
         let base = match &c.profile {
             CurrentProfile::Uniform => toward(c.speed_m_s, c.toward_deg),
@@ -333,6 +343,20 @@ impl Sea {
         let gust = self.gust.step(dt, &mut self.rng);
         let turn = self.wind_direction.step(dt, &mut self.rng);
         toward((speed + gust).max(0.0), from + turn + 180.0)
+    }
+
+    /// The wave surface above `p` and the water's orbital motion at `p` at `t_us`, built up
+    /// over the soft start as the vehicle's are; `None` without waves.
+    pub fn waves_at_point(&self, p: &Vector3<f64>, t_us: u64) -> Option<(Surface, WaterMotion)> {
+        let seaway = self.seaway.as_ref()?;
+        let (mut surface, mut water) = seaway.surface_and_water(p, t_us as f64 * 1e-6);
+        let ramp = self.ramp(t_us);
+        surface.elevation *= ramp;
+        surface.slope_north *= ramp;
+        surface.slope_east *= ramp;
+        water.velocity *= ramp;
+        water.acceleration *= ramp;
+        Some((surface, water))
     }
 
     fn waves_at(&mut self, position: &Vector3<f64>, yaw: f64, t_us: u64) -> WaveSample {

@@ -21,7 +21,19 @@ pub use line::{
     Cable, CableRate, End, Line, LineProperties, NodeFlow, SlackRule, Water, MAX_SEGMENTS,
 };
 
+use crate::physics::{BodyState, Environment};
 use nalgebra::Vector3;
+
+impl Water {
+    /// The water of a vehicle's environment.
+    pub fn of(env: &Environment) -> Self {
+        Self {
+            density: env.water_density,
+            gravity: env.gravity,
+            seafloor_depth: env.seafloor_depth,
+        }
+    }
+}
 
 /// A tether as a vehicle file (or a scenario) gives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,20 +62,32 @@ impl Tether {
         }
     }
 
-    /// Why the tether cannot reach a vehicle whose attachment point is at `attachment_ned`,
-    /// or cannot be where its top end is, if so.
-    pub fn refusal(&self, attachment_ned: &Vector3<f64>, water: &Water) -> Option<String> {
+    /// Where the attachment point is (m, NED) with the body at `body`.
+    pub fn attachment_ned(&self, body: &BodyState) -> Vector3<f64> {
+        body.position_ned + crate::math::rotate_vector(&body.attitude, &self.attachment)
+    }
+
+    /// Why the tether cannot work with the body starting at `body`, if it cannot: the key of
+    /// `[tether]` at fault and the reason (its top end below the seafloor, or farther from the
+    /// vehicle than the tether reaches).
+    pub fn refusal(&self, body: &BodyState, water: &Water) -> Option<(&'static str, String)> {
         if self.top.z > water.seafloor_depth {
-            return Some(format!(
-                "the top end is {:.2} m down, below the seafloor at {:.2} m",
-                self.top.z, water.seafloor_depth
+            return Some((
+                "top_ned_m",
+                format!(
+                    "the top end is {:.2} m down, below the seafloor at {:.2} m",
+                    self.top.z, water.seafloor_depth
+                ),
             ));
         }
-        let distance = (attachment_ned - self.top).norm();
+        let distance = (self.attachment_ned(body) - self.top).norm();
         if distance > self.length {
-            return Some(format!(
-                "the vehicle's attachment point starts {distance:.2} m from the top end at ({:.2}, {:.2}, {:.2}) m NED, farther than the {:.2} m of tether out",
-                self.top.x, self.top.y, self.top.z, self.length
+            return Some((
+                "length_m",
+                format!(
+                    "the vehicle's attachment point starts {distance:.2} m from the top end at ({:.2}, {:.2}, {:.2}) m NED, farther than its {:.2} m of tether reach",
+                    self.top.x, self.top.y, self.top.z, self.length
+                ),
             ));
         }
         None
