@@ -10,7 +10,11 @@
 //!    `wind_speed_rel,wind_angle_rel` (the relative wind: m/s, and deg from the bow, 90 = from
 //!    port, Fossen's γ);
 //! 4. `faults`: the faults active at that time, `TARGET:KIND[=VALUE]` as `--fault` writes
-//!    them, `;`-separated, empty when none.
+//!    them, `;`-separated, empty when none;
+//! 5. with a tether only ([`TrajectoryWriter::for_run`]): `tether_tension_n` (its pull on the
+//!    vehicle, N), `tether_dir_n,tether_dir_e,tether_dir_d` (the pull's direction, a unit
+//!    vector, NED), `tether_length_m` (unstretched length out, m). At a step's end the pull
+//!    there; between steps its mean over the step, what the vehicle felt through it.
 
 use crate::decimal::{push_fixed, push_micros};
 use crate::math::unwrap_angle;
@@ -21,12 +25,30 @@ use std::io::{self, Write};
 pub struct TrajectoryWriter<W: Write> {
     out: W,
     last_psi: Option<f64>,
+    /// Whether the rows carry the tether's columns.
+    tether: bool,
     /// The row being formatted (reused: the step loop allocates nothing).
     line: Vec<u8>,
 }
 
 impl<W: Write> TrajectoryWriter<W> {
-    pub fn new(mut out: W, actuator_names: &[&str]) -> io::Result<Self> {
+    pub fn new(out: W, actuator_names: &[&str]) -> io::Result<Self> {
+        Self::with_columns(out, actuator_names, false)
+    }
+
+    /// The writer for this simulation's rows: its vehicle's actuators, and the tether's
+    /// columns if it has one.
+    pub fn for_run(out: W, sim: &Simulation) -> io::Result<Self> {
+        let names: Vec<&str> = sim
+            .vehicle
+            .actuators
+            .iter()
+            .map(|a| a.name.as_str())
+            .collect();
+        Self::with_columns(out, &names, sim.tether().is_some())
+    }
+
+    fn with_columns(mut out: W, actuator_names: &[&str], tether: bool) -> io::Result<Self> {
         write!(out, "t,x,y,z,phi,theta,psi,u,v,w,p,q,r")?;
         for n in actuator_names {
             write!(out, ",{n}")?;
@@ -35,10 +57,18 @@ impl<W: Write> TrajectoryWriter<W> {
             out,
             ",zeta,current_n,current_e,wind_speed_rel,wind_angle_rel"
         )?;
-        writeln!(out, ",faults")?;
+        write!(out, ",faults")?;
+        if tether {
+            write!(
+                out,
+                ",tether_tension_n,tether_dir_n,tether_dir_e,tether_dir_d,tether_length_m"
+            )?;
+        }
+        writeln!(out)?;
         Ok(Self {
             out,
             last_psi: None,
+            tether,
             line: Vec::with_capacity(512),
         })
     }
@@ -100,6 +130,19 @@ impl<W: Write> TrajectoryWriter<W> {
         for (i, f) in active.enumerate() {
             let sep = if i == 0 { "" } else { ";" };
             let _ = write!(line, "{sep}{}:{}", f.target, f.kind_text());
+        }
+        if let (true, Some(t)) = (self.tether, sim.tether()) {
+            let pull = if t_us == sim.time_us {
+                t.end_force()
+            } else {
+                t.mean_force()
+            };
+            let tension = pull.norm();
+            let dir = if tension > 0.0 { pull / tension } else { pull };
+            for x in [tension, dir.x, dir.y, dir.z, t.length()] {
+                line.push(b',');
+                push_fixed::<6>(line, x);
+            }
         }
         line.push(b'\n');
         self.out.write_all(line)

@@ -1,6 +1,7 @@
 //! Scenario files (`scenarios/*.toml`, `--scenario FILE`): where a run starts and the sea it
-//! meets — waves, wind, a current with a depth profile — and the one-off flags that say the
-//! same for the common cases (`--waves`, `--wind`, `--current`).
+//! meets — waves, wind, a current with a depth profile — a tether (replacing the vehicle
+//! file's) and its winch's timeline, and the one-off flags that say the same for the common
+//! cases (`--waves`, `--wind`, `--current`).
 //!
 //! Closed to unknown keys like vehicle files; errors name the file, the line and the key.
 
@@ -25,6 +26,21 @@ pub struct ScenarioFile {
     /// Faults on the timeline (`[[fault]]`: target, kind, value, from_s, to_s).
     #[serde(default)]
     pub fault: Vec<crate::faults::FaultTable>,
+    /// A tether for the vehicle, replacing its file's (docs/tether.md).
+    pub tether: Option<crate::config::tether::TetherSection>,
+    /// The tether's winch: pay-out (positive rate) and haul-in over windows of the run.
+    #[serde(default)]
+    pub winch: Vec<WinchSection>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WinchSection {
+    pub from_s: f64,
+    /// To the end of the run if absent.
+    pub to_s: Option<f64>,
+    /// m/s, positive paying out.
+    pub rate_m_s: f64,
 }
 
 fn one() -> u64 {
@@ -151,6 +167,10 @@ pub struct Scenario {
     /// The `[[fault]]` tables, turned into faults once the vehicle (its actuator names) is
     /// known: [`Scenario::faults`].
     fault_tables: Vec<crate::faults::FaultTable>,
+    /// The `[tether]` table, turned into a tether once the vehicle (its water) is known:
+    /// [`Scenario::apply_tether`].
+    tether: Option<crate::config::tether::TetherSection>,
+    winch: Vec<crate::physics::tether::WinchWindow>,
     source: String,
     path: std::path::PathBuf,
 }
@@ -165,6 +185,43 @@ impl Scenario {
             .iter()
             .map(|t| t.to_fault(actuators, &self.source, &self.path))
             .collect()
+    }
+
+    /// Gives the vehicle the scenario's tether (in place of its file's) and the winch's
+    /// timeline, and refuses a tether that cannot reach the vehicle where it starts (errors:
+    /// file, line, key). Before the vehicle is placed: placing it checks the tether again.
+    pub fn apply_tether(&self, vehicle: &mut crate::Vehicle) -> Result<(), ScenarioError> {
+        let c = Checker {
+            path: &self.path,
+            text: &self.source,
+        };
+        if let Some(s) = &self.tether {
+            if vehicle.marine().is_none() {
+                return Err(c.invalid("tether", "length_m", "[tether] is for marine craft"));
+            }
+            let invalid = |key: &str, reason: String| c.invalid("tether", key, reason);
+            let t = crate::config::tether::build_tether(
+                s,
+                vehicle.environment.water_density,
+                &invalid,
+            )?;
+            let water = crate::physics::tether::Water::of(&vehicle.environment);
+            if let Some((key, why)) = t.refusal(&vehicle.initial, &water) {
+                return Err(invalid(key, why));
+            }
+            vehicle.tether = Some(t);
+        }
+        if !self.winch.is_empty() {
+            let Some(t) = vehicle.tether.as_mut() else {
+                return Err(c.invalid(
+                    "winch",
+                    "from_s",
+                    "a winch needs a tether: give [tether] here or in the vehicle file",
+                ));
+            };
+            t.winch = crate::physics::tether::Winch::new(&self.winch);
+        }
+        Ok(())
     }
 }
 
@@ -300,6 +357,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         }),
     };
     let current = file.current.as_ref().map(|s| current(&c, s)).transpose()?;
+    let winch = winch(&c, &file.winch)?;
     Ok(Scenario {
         description: file.description,
         start,
@@ -310,6 +368,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             seed: file.seed,
         },
         fault_tables: file.fault,
+        tether: file.tether,
+        winch,
         source: text.to_string(),
         path: path.to_path_buf(),
     })
@@ -346,6 +406,46 @@ fn waves(c: &Checker, w: &WavesSection) -> Result<SeawaySpec, ScenarioError> {
         components: w.components,
         seed: w.seed,
     })
+}
+
+/// The `[[winch]]` windows, in µs of the run.
+fn winch(
+    c: &Checker,
+    tables: &[WinchSection],
+) -> Result<Vec<crate::physics::tether::WinchWindow>, ScenarioError> {
+    use crate::physics::tether::{WinchWindow, MAX_WINCH_WINDOWS};
+    if tables.len() > MAX_WINCH_WINDOWS {
+        return Err(c.invalid(
+            "winch",
+            "from_s",
+            format!("at most {MAX_WINCH_WINDOWS} windows, got {}", tables.len()),
+        ));
+    }
+    let mut out = Vec::with_capacity(tables.len());
+    for w in tables {
+        let from = c.non_negative("winch", "from_s", w.from_s)?;
+        let to = match w.to_s {
+            None => f64::INFINITY,
+            Some(to) if to.is_finite() && to > from => to,
+            Some(to) => {
+                return Err(c.invalid(
+                    "winch",
+                    "to_s",
+                    format!("must be after from_s ({from} s), got {to}"),
+                ))
+            }
+        };
+        out.push(WinchWindow {
+            from_us: (from * 1e6).round() as u64,
+            to_us: if to.is_finite() {
+                (to * 1e6).round() as u64
+            } else {
+                u64::MAX
+            },
+            rate_m_s: c.finite("winch", "rate_m_s", w.rate_m_s)?,
+        });
+    }
+    Ok(out)
 }
 
 fn variation(c: &Checker, t: &str, v: &VariationSection) -> Result<Variation, ScenarioError> {

@@ -111,7 +111,7 @@ impl Simulation {
     }
 
     /// Pay-out and haul-in on the tether's winch over the run (nothing without a tether).
-    pub fn set_winch(&mut self, windows: Vec<WinchWindow>) {
+    pub fn set_winch(&mut self, windows: &[WinchWindow]) {
         if let Some(t) = self.tether.as_mut() {
             t.set_winch(windows);
         }

@@ -304,6 +304,12 @@ pub const LAG_STEPS: f64 = 2.0;
 /// timing should silently get; it still samples a 1 s wave twenty times a period.
 pub const MAX_RECOMMENDED_DT_US: u64 = 50_000;
 
+/// The longest step `recommended_dt` gives a vehicle on a tether (µs). The tether's line is
+/// sub-stepped inside the vehicle's step with the vehicle's own forces held over it
+/// (src/tether_run.rs): at 10 ms the BlueROV2 driven until its tether snatches follows the
+/// 0.2 ms run to 0.06 mm and 0.1 % of the pull, at 50 ms it is 12 % off (tests/tether_sim.rs).
+pub const TETHER_MAX_DT_US: u64 = 10_000;
+
 /// The step `simulate` takes when `--dt` is not given, and why (see [`recommended_dt`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepAdvice {
@@ -313,6 +319,8 @@ pub struct StepAdvice {
     pub stability: Option<(Mode, f64)>,
     /// The fastest actuator or joint lag: its name, τ (s) and bound τ / `LAG_STEPS` (s).
     pub lag: Option<(String, f64, f64)>,
+    /// A tether's bound (s): [`TETHER_MAX_DT_US`].
+    pub tether: Option<f64>,
 }
 
 impl StepAdvice {
@@ -341,6 +349,12 @@ impl StepAdvice {
                 short_seconds(*bound)
             ));
         }
+        if let Some(bound) = self.tether {
+            parts.push(format!(
+                "tether: the vehicle's forces held over its line's sub-steps, ≤ {}",
+                short_seconds(bound)
+            ));
+        }
         if self.unrounded() * 1e6 >= MAX_RECOMMENDED_DT_US as f64 {
             parts.push(format!("capped at {}", step_text(MAX_RECOMMENDED_DT_US)));
         }
@@ -355,7 +369,7 @@ impl StepAdvice {
     pub fn unrounded(&self) -> f64 {
         let a = self.stability.as_ref().map_or(f64::INFINITY, |s| s.1);
         let b = self.lag.as_ref().map_or(f64::INFINITY, |l| l.2);
-        a.min(b)
+        a.min(b).min(self.tether.unwrap_or(f64::INFINITY))
     }
 }
 
@@ -470,6 +484,7 @@ impl Stability {
             dt_us: 0,
             stability,
             lag,
+            tether: v.tether.map(|_| TETHER_MAX_DT_US as f64 * 1e-6),
         };
         let bound_us = (advice.unrounded() * 1e6).min(MAX_RECOMMENDED_DT_US as f64);
         advice.dt_us = nice_step_us(bound_us);

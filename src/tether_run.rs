@@ -15,20 +15,13 @@
 
 use crate::physics::tether::line::{NodeForces, Stepper, MAX_NODES, MAX_SEGMENTS};
 use crate::physics::tether::modes::Modes;
-use crate::physics::tether::statics::{first_guess, settle};
-use crate::physics::tether::{Cable, End, Line, NodeFlow, Tether, Water};
+use crate::physics::tether::statics::{first_guess, settle, Settled};
+pub use crate::physics::tether::WinchWindow;
+use crate::physics::tether::{Cable, End, Line, NodeFlow, Tether, Water, Winch};
 use crate::physics::{BodyState, MarineBody};
 use crate::sea::{Sea, WAVE_SAMPLE_US};
 use crate::vehicle::{SimDerivative, Vehicle};
 use nalgebra::{Matrix3, Matrix3x6, Vector3, Vector6};
-
-/// Pay-out (positive) or haul-in at a rate over a window of the run (a scenario's `[[winch]]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WinchWindow {
-    pub from_us: u64,
-    pub to_us: u64,
-    pub rate_m_s: f64,
-}
 
 /// The waves at every node at two sample times, interpolated between (as the vehicle's are:
 /// src/sea/, every 20 ms); `from_us` is `None` until the first sample.
@@ -58,7 +51,8 @@ pub struct TetherRun {
     /// Boxed once (6 kB), written in place: the step loop allocates nothing.
     waves: Box<NodeWaves>,
     length: f64,
-    winch: Vec<WinchWindow>,
+    /// How the line came to rest at the start.
+    settled: Settled,
     /// The sub-step and the length it was worked out for.
     modes: Modes,
     modes_length: f64,
@@ -100,7 +94,11 @@ impl TetherRun {
                 at: [NodeFlow::still(); 2],
             }),
             length: tether.length,
-            winch: Vec::new(),
+            settled: Settled {
+                iterations: 0,
+                residual: 0.0,
+                converged: true,
+            },
             modes: Modes::of(&tether.line(tether.length), &water, 0.0, false),
             modes_length: 0.0,
             substeps: 1,
@@ -126,7 +124,7 @@ impl TetherRun {
         let load = Vector3::new(0.0, 0.0, p.submerged_weight_per_m(&self.water)) + drag;
         let mut c = first_guess(&line, self.tether.top, bottom, load, &self.water);
         let tolerance = SETTLE_TOLERANCE * (load.norm() * line.segment_length).max(1e-3);
-        settle(
+        self.settled = settle(
             &line,
             &mut c,
             &self.flow,
@@ -160,8 +158,9 @@ impl TetherRun {
         self.mean_force = self.end_force;
     }
 
-    pub fn set_winch(&mut self, windows: Vec<WinchWindow>) {
-        self.winch = windows;
+    /// Replaces the winch's timeline (what a scenario's `[[winch]]` gives).
+    pub fn set_winch(&mut self, windows: &[WinchWindow]) {
+        self.tether.winch = Winch::new(windows);
     }
 
     pub fn tether(&self) -> &Tether {
@@ -297,12 +296,7 @@ impl TetherRun {
         h: f64,
     ) -> Vector3<f64> {
         self.start = self.cable;
-        let rate: f64 = self
-            .winch
-            .iter()
-            .filter(|w| w.from_us <= t_us && t_us < w.to_us)
-            .map(|w| w.rate_m_s)
-            .sum();
+        let rate = self.tether.winch.rate_at(t_us);
         if rate != 0.0 {
             let t = &self.tether;
             self.length = (self.length + rate * h).clamp(t.min_length, t.max_length);
@@ -393,6 +387,121 @@ impl TetherRun {
     /// Sub-steps the line took in the last step.
     pub fn substeps(&self) -> u32 {
         self.substeps
+    }
+
+    /// What `check` prints of the tether, at rest with the vehicle at its start, for vehicle
+    /// steps of `steps` (s, with what each is).
+    pub fn describe(&self, steps: &[(f64, &str)]) -> String {
+        use std::fmt::Write as _;
+        let t = &self.tether;
+        let p = &t.props;
+        let line = self.line();
+        let w = p.submerged_weight_per_m(&self.water);
+        let mut o = String::new();
+        let _ = writeln!(o, "\ntether (docs/tether.md)");
+        let _ = writeln!(
+            o,
+            "  {:.2} m of {:.1} mm line, {:.3} kg/m in air ({:+.4} N/m in the water: it {}), EA {:.1} kN, BA {:.1} N·s, C_dn {:.2}, C_dt {:.3}, C_an {:.2}, C_at {:.2}; {} segments of {:.2} m",
+            t.length,
+            p.diameter * 1e3,
+            p.mass_per_m,
+            w,
+            if w > 0.0 { "sinks" } else if w < 0.0 { "floats" } else { "is neutral" },
+            p.ea * 1e-3,
+            p.internal_damping,
+            p.cd_normal,
+            p.cd_tangential,
+            p.ca_normal,
+            p.ca_tangential,
+            t.segments,
+            line.segment_length
+        );
+        let n = t.segments;
+        let end = self.cable.r[n];
+        let _ = writeln!(
+            o,
+            "  from the top end at ({:.2}, {:.2}, {:.2}) m NED to ({:.2}, {:.2}, {:.2}) m FRD on the vehicle, {:.2} m apart at the start",
+            t.top.x,
+            t.top.y,
+            t.top.z,
+            t.attachment.x,
+            t.attachment.y,
+            t.attachment.z,
+            (end - t.top).norm()
+        );
+        let pull = self.end_force;
+        let s = &self.settled;
+        let _ = writeln!(
+            o,
+            "  its shape at rest: {} after {} iterations of dynamic relaxation, {:.1e} N left on a node",
+            if s.converged { "found" } else { "NOT found" },
+            s.iterations,
+            s.residual
+        );
+        if t.min_length < t.length || t.max_length > t.length {
+            let _ = writeln!(
+                o,
+                "  a winch between {:.2} and {:.2} m (a scenario's [[winch]] pays out and hauls in)",
+                t.min_length, t.max_length
+            );
+        }
+        let m = &self.modes;
+        let _ = writeln!(
+            o,
+            "  at rest: pull on the vehicle {:.2} N (N {:+.2}, E {:+.2}, D {:+.2}), on the top end {:.2} N; tension {:.2}–{:.2} N, {:.2} N on average",
+            pull.norm(),
+            pull.x,
+            pull.y,
+            pull.z,
+            self.top_force.norm(),
+            self.tensions().iter().copied().fold(f64::INFINITY, f64::min),
+            self.tensions().iter().copied().fold(0.0, f64::max),
+            m.mean_tension
+        );
+        let apart = (end - t.top).norm();
+        let string = if m.first_string_period.is_finite() && apart >= 0.8 * self.length {
+            format!(
+                "first string mode across it {}",
+                crate::stability::seconds(m.first_string_period)
+            )
+        } else {
+            format!(
+                "no string mode: slack ({apart:.2} m between the ends on {:.2} m), it swings as a chain",
+                self.length
+            )
+        };
+        let _ = writeln!(
+            o,
+            "  natural periods: highest axial mode {} (damping ratio {:.2}), first axial mode (taut) {}, {string}",
+            crate::stability::seconds(m.highest_axial_period),
+            m.highest_axial_damping,
+            crate::stability::seconds(m.first_axial_period)
+        );
+        if let Some(rate) = m.seabed_rate {
+            let _ = writeln!(
+                o,
+                "  seabed contact: |λ| = {rate:.1} /s (it can reach the seabed at {:.1} m)",
+                self.water.seafloor_depth
+            );
+        }
+        let per: Vec<String> = steps
+            .iter()
+            .map(|(h, what)| {
+                format!(
+                    "{} a {} step ({what})",
+                    m.substeps(*h),
+                    crate::stability::seconds(*h)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            o,
+            "  line's RK4 sub-step: stable to {}, takes {}: {}",
+            crate::stability::seconds(m.max_step),
+            crate::stability::seconds(m.substep),
+            per.join(", ")
+        );
+        o
     }
 }
 

@@ -463,6 +463,65 @@ fn simulate_records_every_channel_at_its_rate() {
     assert_eq!(plane_z("seafloor"), 200.0);
 }
 
+/// The ROV driven away from its dock until the tether is taut (scenarios/tether_rov.toml).
+const TAUT: [&str; 8] = [
+    "--set",
+    "motor1=-0.6",
+    "--set",
+    "motor2=-0.6",
+    "--set",
+    "motor3=0.6",
+    "--set",
+    "motor4=0.6",
+];
+
+#[test]
+fn the_tether_is_a_line_through_its_nodes_coloured_by_tension() {
+    let file = temp("tether.mcap");
+    let mut args = vec![
+        "simulate",
+        "bluerov2",
+        "--scenario",
+        "tether_rov",
+        "--duration",
+        "40",
+        "--record",
+        file.to_str().unwrap(),
+    ];
+    args.extend(TAUT);
+    let o = marine_sitl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rec = read_recording(&file);
+    let _ = std::fs::remove_file(&file);
+    let scenes = rec.payloads("/scene");
+    let tether_of = |payload: &[u8]| {
+        let scene = fg::SceneUpdate::decode(payload).unwrap();
+        let e = scene
+            .entities
+            .into_iter()
+            .find(|e| e.id == "tether")
+            .unwrap();
+        assert_eq!(e.frame_id, "ned");
+        e.lines.into_iter().next().unwrap()
+    };
+    let (first, last) = (tether_of(scenes[0]), tether_of(scenes.last().unwrap()));
+    for line in [&first, &last] {
+        assert_eq!(line.points.len(), 21, "20 segments");
+        assert_eq!(line.colors.len(), line.points.len());
+        // From the dock (0, −10, −0.5) NED.
+        let top = &line.points[0];
+        assert_eq!([top.x, top.y, top.z], [0.0, -10.0, -0.5]);
+    }
+    // At the start it hangs slack in the current (blue); at the end it is taut, 50 m from the
+    // dock, and the colour at the ROV has gone to red.
+    let end = last.points.last().unwrap();
+    let reach = (Vector3::new(end.x, end.y, end.z) - Vector3::new(0.0, -10.0, -0.5)).norm();
+    assert!((reach - 50.0).abs() < 0.3, "{reach} m");
+    let (slack, taut) = (first.colors.last().unwrap(), last.colors.last().unwrap());
+    assert!(slack.b > slack.r, "{slack:?}");
+    assert!(taut.r > 0.9 && taut.b < 0.3, "{taut:?}");
+}
+
 #[test]
 fn a_vehicle_heading_east_moves_along_world_x_with_down_down() {
     let file = temp("east.mcap");

@@ -25,6 +25,8 @@ fn every_shipped_scenario_loads_and_runs_on_its_vehicles() {
         ("sea_state_3_boats.toml", "asv_rudder.toml"),
         ("current_shear_rov.toml", "bluerov2.toml"),
         ("current_shear_rov.toml", "bluerov2_heavy.toml"),
+        ("tether_rov.toml", "bluerov2.toml"),
+        ("tether_rov.toml", "bluerov2_heavy.toml"),
     ];
     for (s, v) in cases {
         let o = marine_sitl(&[

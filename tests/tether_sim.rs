@@ -296,7 +296,7 @@ fn a_reset_puts_the_line_back_at_rest() {
 #[test]
 fn the_winch_pays_out_and_hauls_in_within_the_drum() {
     let mut sim = Simulation::new(tethered("min_length_m = 45.0\nmax_length_m = 60.0\n"), 1000);
-    sim.set_winch(vec![
+    sim.set_winch(&[
         WinchWindow {
             from_us: 0,
             to_us: 4_000_000,
@@ -333,4 +333,119 @@ fn the_step_loop_allocates_nothing_with_a_tether_in_a_sea() {
     let made = ALLOCATIONS.with(|c| c.get()) - before;
     assert!(sim.blow_up().is_none());
     assert_eq!(made, 0, "{made} allocations in 20 000 steps");
+}
+
+fn marine_sitl(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn check_prints_the_tether_s_periods_and_the_step_it_needs() {
+    let o = marine_sitl(&["check", "bluerov2", "--scenario", "tether_rov"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for says in [
+        "tether (docs/tether.md)",
+        "50.00 m of 7.6 mm line, 0.043 kg/m in air",
+        "its shape at rest: found after",
+        "natural periods: highest axial mode",
+        "first axial mode (taut)",
+        "line's RK4 sub-step: stable to",
+        "a 1.000 ms step (run's)",
+        "recommended step for simulate: 10 ms",
+    ] {
+        assert!(out.contains(says), "no `{says}` in\n{out}");
+    }
+    // Without the scenario the vehicle has no tether.
+    let o = marine_sitl(&["check", "bluerov2"]);
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("tether"));
+}
+
+#[test]
+fn a_scenario_s_tether_that_cannot_reach_is_refused_naming_the_line_and_key() {
+    let path = std::env::temp_dir().join(format!("tether-far-{}.toml", std::process::id()));
+    let text = std::fs::read_to_string(repo().join("scenarios/tether_rov.toml"))
+        .unwrap()
+        .replace(
+            "top_ned_m = [0.0, -10.0, -0.5]",
+            "top_ned_m = [0.0, -80.0, -0.5]",
+        );
+    std::fs::write(&path, text).unwrap();
+    let o = marine_sitl(&[
+        "simulate",
+        "bluerov2",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--duration",
+        "1",
+    ]);
+    let _ = std::fs::remove_file(&path);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains(":24: tether.length_m: the vehicle's attachment point starts 80.0"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_csv_carries_the_tether_s_pull_its_direction_and_the_length_out() {
+    let path = std::env::temp_dir().join(format!("tether-{}.csv", std::process::id()));
+    let mut args = vec![
+        "simulate",
+        "bluerov2",
+        "--scenario",
+        "tether_rov",
+        "--duration",
+        "60",
+        "--out",
+        path.to_str().unwrap(),
+    ];
+    args.extend([
+        "--set",
+        "motor1=-0.6",
+        "--set",
+        "motor2=-0.6",
+        "--set",
+        "motor3=0.6",
+        "--set",
+        "motor4=0.6",
+    ]);
+    let o = marine_sitl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = RefTrajectory::read(&path);
+    let _ = std::fs::remove_file(&path);
+    let n = csv.columns.len();
+    assert_eq!(
+        &csv.columns[n - 6..],
+        [
+            "faults",
+            "tether_tension_n",
+            "tether_dir_n",
+            "tether_dir_e",
+            "tether_dir_d",
+            "tether_length_m"
+        ]
+    );
+    let col = |name: &str| csv.columns.iter().position(|c| c == name).unwrap();
+    let last = csv.rows.last().unwrap();
+    let dir = nalgebra::Vector3::new(
+        last[col("tether_dir_n")],
+        last[col("tether_dir_e")],
+        last[col("tether_dir_d")],
+    );
+    // Taut: pulled back toward the dock (west), as hard as 60 % of four thrusters push.
+    assert!((dir.norm() - 1.0).abs() < 1e-5);
+    assert!(dir.y < -0.99, "{dir}");
+    assert!(last[col("tether_tension_n")] > 30.0);
+    assert_eq!(last[col("tether_length_m")], 50.0);
+    assert!(last[col("y")] > 39.0, "{}", last[col("y")]);
 }

@@ -16,9 +16,19 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 
-pub fn run(path: &Path) -> Result<(), CliError> {
-    let v = load_vehicle(path)?;
-    print!("{}", report(&v));
+pub fn run(path: &Path, scenario: Option<std::path::PathBuf>) -> Result<(), CliError> {
+    let (v, sea) = match scenario {
+        None => (load_vehicle(path)?, crate::sea::SeaSpec::default()),
+        Some(scenario) => {
+            let sea = super::load::SeaArgs {
+                scenario: Some(scenario),
+                ..Default::default()
+            };
+            let (v, spec, _) = super::load::load_placed(path, None, None, &sea)?;
+            (v, spec)
+        }
+    };
+    print!("{}", report_in(&v, &sea));
     Ok(())
 }
 
@@ -55,6 +65,11 @@ pub fn natural_period(mass: f64, stiffness: f64) -> Option<f64> {
 }
 
 pub fn report(v: &Vehicle) -> String {
+    report_in(v, &crate::sea::SeaSpec::default())
+}
+
+/// [`report`], the tether at rest in `sea`'s current (a scenario's).
+pub fn report_in(v: &Vehicle, sea: &crate::sea::SeaSpec) -> String {
     let mut o = String::new();
     let kind = match v.kind {
         VehicleKind::Surface => "surface craft",
@@ -70,6 +85,16 @@ pub fn report(v: &Vehicle) -> String {
         Dynamics::Wheeled(w) => wheeled_report(&mut o, w),
     }
     stability_report(&mut o, v);
+    if v.tether.is_some() {
+        // The tether as a run starts it: at rest with the vehicle at its start, in the sea.
+        let mut sim = crate::sim::Simulation::new(v.clone(), crate::sim::DEFAULT_DT_US);
+        sim.set_sea(sea.clone());
+        if let Some(t) = sim.tether() {
+            let recommended = crate::stability::recommended_dt(v).map_or(0.01, |a| a.dt());
+            let default = crate::sim::DEFAULT_DT_US as f64 * 1e-6;
+            o.push_str(&t.describe(&[(default, "run's"), (recommended, "simulate's")]));
+        }
+    }
     navigation_report(&mut o, v);
     links_report(&mut o, v);
     o

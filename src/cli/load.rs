@@ -46,6 +46,7 @@ pub(crate) fn load_placed(
         None => crate::scenario::Scenario::default(),
     };
     let mut sea = scenario.sea.clone();
+    scenario.apply_tether(&mut vehicle)?;
     let placed = match start {
         Some(text) => Some((
             text.parse::<crate::start::Start>()

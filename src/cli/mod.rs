@@ -51,13 +51,16 @@ pub enum Command {
     Check {
         /// The vehicle file (TOML).
         vehicle: PathBuf,
+        /// A scenario whose start and tether (docs/tether.md) to check the vehicle with.
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
     },
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(args),
-        Command::Check { vehicle } => check::run(&vehicle),
+        Command::Check { vehicle, scenario } => check::run(&vehicle, scenario),
         Command::Run(args) => run::run(args),
         Command::Launch(args) => launch::run(args),
         Command::Setup(args) => setup::run(args),

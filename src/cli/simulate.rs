@@ -315,9 +315,8 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
                 path: path.clone(),
                 source,
             })?;
-            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
             Some(
-                TrajectoryWriter::new(BufWriter::new(file), &refs).map_err(|source| {
+                TrajectoryWriter::for_run(BufWriter::new(file), &sim).map_err(|source| {
                     CliError::Io {
                         path: path.clone(),
                         source,

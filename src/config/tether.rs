@@ -162,5 +162,6 @@ pub fn build_tether<E>(
         top: vec3("top_ned_m", s.top_ned_m)?,
         min_length,
         max_length,
+        winch: crate::physics::tether::Winch::default(),
     })
 }

@@ -6,7 +6,7 @@
 //! | topic | schema | what |
 //! |---|---|---|
 //! | `/tf` | `foxglove.FrameTransforms` | `world` → `ned` (fixed) and `ned` → `base_link` (the vehicle's pose) |
-//! | `/scene` | `foxglove.SceneUpdate` | the hull, one arrow per actuator, the trajectory, the water surface and the seafloor (or the ground) |
+//! | `/scene` | `foxglove.SceneUpdate` | the hull, one arrow per actuator, the trajectory, the tether (a line through its nodes, coloured by tension), the water surface and the seafloor (or the ground) |
 //! | `/state` | JSON | `t, x, y, z, phi, theta, psi, u, v, w, p, q, r, depth`: the CSV's columns |
 //! | `/actuators` | JSON | `t`, `command` and `state` by actuator name |
 //! | `/sensors` | JSON | what the last HIL_SENSOR and HIL_GPS carried (MAVLink HIL link only) |
@@ -467,6 +467,11 @@ impl FoxgloveView {
             color: Some(color),
         };
         let mut entities = vec![vehicle, actuators, trajectory];
+        if let Some(t) = sim.tether() {
+            let mut tether = entity("tether", NED_FRAME);
+            tether.lines.push(tether_line(t));
+            entities.push(tether);
+        }
         let floor_z = sim.vehicle.floor_z();
         match sim.vehicle.dynamics {
             Dynamics::Marine(_) => {
@@ -1037,6 +1042,41 @@ fn sensors_schema() -> serde_json::Value {
         },
         "required": ["t", "accel", "gyro", "mag", "pressure_hpa", "gps"],
     })
+}
+
+/// The tether as a line strip through its nodes, each point coloured by the tension there
+/// (the mean of the segments on either side): blue slack, through green, to red at a strain
+/// of 0.1 % (EA/1000), a taut tether's.
+fn tether_line(t: &crate::tether_run::TetherRun) -> fg::LinePrimitive {
+    let taut = t.tether().props.ea * 1e-3;
+    let tensions = t.tensions();
+    let n = tensions.len();
+    let colors = (0..=n)
+        .map(|i| {
+            let here = match i {
+                0 => tensions[0],
+                i if i == n => tensions[n - 1],
+                i => 0.5 * (tensions[i - 1] + tensions[i]),
+            };
+            let x = (here / taut).clamp(0.0, 1.0);
+            // Blue (0) → green (½) → red (1).
+            let (r, g, b) = if x < 0.5 {
+                (0.0, 2.0 * x, 1.0 - 2.0 * x)
+            } else {
+                (2.0 * x - 1.0, 2.0 - 2.0 * x, 0.0)
+            };
+            rgba(0.2 + 0.8 * r, 0.2 + 0.8 * g, 0.2 + 0.8 * b, 1.0)
+        })
+        .collect();
+    fg::LinePrimitive {
+        r#type: fg::line_primitive::Type::LineStrip as i32,
+        pose: Some(identity_pose(&Vector3::zeros())),
+        thickness: 3.0,
+        scale_invariant: true,
+        points: t.nodes().iter().map(fg_point).collect(),
+        colors,
+        ..Default::default()
+    }
 }
 
 fn timestamp(ns: u64) -> fg::Timestamp {

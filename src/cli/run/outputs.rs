@@ -39,13 +39,7 @@ impl RunOutputs {
                     source,
                 };
                 let file = File::create(path).map_err(io)?;
-                let names: Vec<&str> = sim
-                    .vehicle
-                    .actuators
-                    .iter()
-                    .map(|a| a.name.as_str())
-                    .collect();
-                let mut w = TrajectoryWriter::new(BufWriter::new(file), &names).map_err(io)?;
+                let mut w = TrajectoryWriter::for_run(BufWriter::new(file), sim).map_err(io)?;
                 w.flush().map_err(io)?;
                 Some((w, path.clone()))
             }

@@ -50,6 +50,51 @@ pub struct Tether {
     /// limit; without a winch both are the length.
     pub min_length: f64,
     pub max_length: f64,
+    /// Pay-out and haul-in over the run (a scenario's `[[winch]]`).
+    pub winch: Winch,
+}
+
+/// The most windows a winch's timeline may have.
+pub const MAX_WINCH_WINDOWS: usize = 16;
+
+/// Pay-out (positive) or haul-in at a rate over a window of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WinchWindow {
+    pub from_us: u64,
+    pub to_us: u64,
+    pub rate_m_s: f64,
+}
+
+/// A winch's timeline: windows in a fixed array, so that a tether stays plain data.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Winch {
+    windows: [WinchWindow; MAX_WINCH_WINDOWS],
+    count: usize,
+}
+
+impl Winch {
+    /// The first [`MAX_WINCH_WINDOWS`] of `windows` (a scenario refuses more).
+    pub fn new(windows: &[WinchWindow]) -> Self {
+        let mut w = Self::default();
+        for (slot, window) in w.windows.iter_mut().zip(windows) {
+            *slot = *window;
+            w.count += 1;
+        }
+        w
+    }
+
+    pub fn windows(&self) -> &[WinchWindow] {
+        &self.windows[..self.count]
+    }
+
+    /// The rate at `t_us` (m/s, + paying out): the sum of the windows open then.
+    pub fn rate_at(&self, t_us: u64) -> f64 {
+        self.windows()
+            .iter()
+            .filter(|w| w.from_us <= t_us && t_us < w.to_us)
+            .map(|w| w.rate_m_s)
+            .sum()
+    }
 }
 
 impl Tether {
