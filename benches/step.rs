@@ -1,6 +1,6 @@
-//! One RK4 step (1 ms) of every vehicle in params/vehicles/ under mid commands, and the
-//! hand-written floor (tools/floors/floor6dof.c in Rust) with each marine vehicle's own
-//! actuator count. `marine-sitl bench` prints the same as a table with the ratios.
+//! One RK4 step (1 ms) of every vehicle in params/vehicles/ under mid commands, the BlueROV2
+//! on a tether of 20 and of 50 segments, and the hand-written floor (tools/floors/floor6dof.c
+//! in Rust) with each marine vehicle's own actuator count. `marine-sitl bench` prints the same as a table with the ratios.
 //!
 //! `cargo bench --bench step` (`-- bluerov2` for one vehicle; criterion's own flags after `--`).
 
@@ -29,6 +29,17 @@ fn steps(c: &mut Criterion) {
             "{}: blew up under the benchmark",
             sim.vehicle.name
         );
+    }
+    // The BlueROV2 on scenarios/tether_rov.toml's tether, in 20 and 50 segments.
+    let bluerov2 = marine_sitl::config::load_vehicle(&dir.join("bluerov2.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    for segments in [20, 50] {
+        let mut sim = marine_sitl::bench::tethered(bluerov2.clone(), segments)
+            .unwrap_or_else(|e| panic!("{e}"));
+        group.bench_function(BenchmarkId::new("bluerov2_tether", segments), |b| {
+            b.iter(|| sim.step())
+        });
+        assert!(sim.blow_up().is_none(), "bluerov2 on a tether blew up");
     }
     for n in counts {
         let mut fl = floor(n).expect("a floor for every actuator count");

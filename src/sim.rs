@@ -305,12 +305,12 @@ impl Simulation {
         let pull = match self.tether.as_deref_mut() {
             None => None,
             Some(t) => {
-                let f0 = t.force_on(&self.state.body);
-                let outside = external + t.wrench(&f0, &self.state.body);
+                // The vehicle's derivative without the line: its acceleration under
+                // everything else, which the line's end takes over the step.
                 let d0 = &mut self.stages.k[0];
-                vehicle.derivative_into(&self.state, &drive, &outside, Some(thrust), d0);
+                vehicle.derivative_into(&self.state, &drive, external, Some(thrust), d0);
                 let sea = self.sea.as_ref();
-                let mean = t.step(vehicle, &self.state.body, d0, &f0, sea, t_us, h);
+                let mean = t.step(vehicle, &self.state.body, d0, sea, t_us, h);
                 Some((mean, t.tether().attachment))
             }
         };

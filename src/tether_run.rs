@@ -221,6 +221,7 @@ impl TetherRun {
         }
         let f = (t_us - from_us) as f64 / WAVE_SAMPLE_US as f64;
         let (a, b) = (&w.at[0], &w.at[1]);
+        self.flow.accelerating = true;
         for i in 0..=n {
             self.flow.velocity[i] += a.velocity[i] + (b.velocity[i] - a.velocity[i]) * f;
             self.flow.acceleration[i] =
@@ -265,7 +266,7 @@ impl TetherRun {
 
     /// The line's force on the vehicle with the body at `body` (N, NED): the last one worked
     /// out, or again if the body is not where the line's end is (a state set from outside).
-    pub fn force_on(&mut self, body: &BodyState) -> Vector3<f64> {
+    fn force_on(&mut self, body: &BodyState) -> Vector3<f64> {
         let n = self.tether.segments;
         let (p, v) = self.attachment(body);
         if self.cable.r[n] != p || self.cable.v[n] != v {
@@ -280,21 +281,21 @@ impl TetherRun {
     }
 
     /// The line's step over the vehicle's step of `h` (s) from `t_us`, the vehicle at `body`
-    /// with the derivative `d0` there (the line's pull `f0` included): the winch, the water
+    /// with the derivative `d0` there under everything but the line: the winch, the water
     /// along the line, then the line in sub-steps with its end on the vehicle. Returns the
     /// line's mean force on the vehicle over the step (N, NED), what the vehicle's own step
     /// then feels.
-    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         vehicle: &Vehicle,
         body: &BodyState,
         d0: &SimDerivative,
-        f0: &Vector3<f64>,
         sea: Option<&Sea>,
         t_us: u64,
         h: f64,
     ) -> Vector3<f64> {
+        // From where the body is (a state set from outside included).
+        self.force_on(body);
         self.start = self.cable;
         let rate = self.tether.winch.rate_at(t_us);
         if rate != 0.0 {
@@ -304,8 +305,7 @@ impl TetherRun {
         }
         self.flow_at(sea, vehicle, t_us);
         // The attachment point's acceleration under everything but the line, held over the
-        // step: the body's at that point (a_P = R·(v̇ + ω×v + ω̇×r + ω×(ω×r))), less what
-        // the line's pull f0 gave it.
+        // step: the body's at that point, a_P = R·(v̇ + ω×v + ω̇×r + ω×(ω×r)).
         let r = crate::math::quat_to_matrix(&body.attitude);
         let (arm, w) = (&self.tether.attachment, &body.rates_body);
         let a_body = d0.body.velocity_body
@@ -313,7 +313,7 @@ impl TetherRun {
             + d0.body.rates_body.cross(arm)
             + w.cross(&w.cross(arm));
         let inverse_mass = r * self.inverse_mass_body * r.transpose();
-        let acceleration = r * a_body - inverse_mass * f0;
+        let acceleration = r * a_body;
         let ends = [
             End::fixed(self.tether.top),
             End::OnBody {
@@ -387,6 +387,20 @@ impl TetherRun {
     /// Sub-steps the line took in the last step.
     pub fn substeps(&self) -> u32 {
         self.substeps
+    }
+
+    /// One line for the status events: the tether and its pull at the start.
+    pub fn summary(&self) -> String {
+        let t = &self.tether;
+        format!(
+            "tether: {:.1} m from ({:.1}, {:.1}, {:.1}) m NED, {} segments, pulling {:.2} N at rest",
+            self.length,
+            t.top.x,
+            t.top.y,
+            t.top.z,
+            t.segments,
+            self.end_force.norm()
+        )
     }
 
     /// What `check` prints of the tether, at rest with the vehicle at its start, for vehicle

@@ -69,8 +69,7 @@ const FRAMES: u32 = 5_000;
 
 /// Serves `vehicle` on the JSON link in a counted thread; plays ArduPilot against it.
 /// Returns the allocations over the measured frames.
-fn ardupilot_frames(vehicle: &str, depth: Option<f64>) -> u64 {
-    let vehicle = load_at(vehicle, depth);
+fn ardupilot_frames(vehicle: marine_sitl::Vehicle) -> u64 {
     let pwm = mid_pwm(&vehicle);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
@@ -113,13 +112,20 @@ fn ardupilot_frames(vehicle: &str, depth: Option<f64>) -> u64 {
 
 #[test]
 fn the_ardupilot_json_lockstep_allocates_nothing_per_frame() {
-    // A ROV (with the rangefinder's rng_1 near the seafloor) and a boat.
-    for (vehicle, depth) in [("bluerov2_heavy.toml", Some(8.0)), ("otter.toml", None)] {
-        let during = ardupilot_frames(vehicle, depth);
-        assert_eq!(
-            during, 0,
-            "{vehicle}: {during} allocations in {FRAMES} frames"
-        );
+    // A ROV (with the rangefinder's rng_1 near the seafloor), a boat, and a ROV on its
+    // tether (scenarios/tether_rov.toml's).
+    let mut tethered = load_at("bluerov2.toml", Some(5.0));
+    marine_sitl::scenario::load(&repo().join("scenarios/tether_rov.toml"))
+        .unwrap()
+        .apply_tether(&mut tethered)
+        .unwrap();
+    for (name, vehicle) in [
+        ("bluerov2_heavy", load_at("bluerov2_heavy.toml", Some(8.0))),
+        ("otter", load_at("otter.toml", None)),
+        ("bluerov2 on its tether", tethered),
+    ] {
+        let during = ardupilot_frames(vehicle);
+        assert_eq!(during, 0, "{name}: {during} allocations in {FRAMES} frames");
     }
 }
 

@@ -54,7 +54,40 @@ pub const SUBMERGED_START_DEPTH_M: f64 = 10.0;
 
 /// The vehicle at 1 kHz with every actuator at [`MID_COMMAND`]; a marine craft in open water,
 /// a submerged one [`SUBMERGED_START_DEPTH_M`] down.
-pub fn driven(mut vehicle: Vehicle) -> Simulation {
+pub fn driven(vehicle: Vehicle) -> Simulation {
+    commanded(Simulation::new(in_open_water(vehicle), DEFAULT_DT_US))
+}
+
+/// The scenario whose tether [`tethered`] puts on a vehicle.
+pub const TETHER_SCENARIO: &str = "tether_rov";
+
+/// [`driven`], on the tether of `scenarios/tether_rov.toml` cut into `segments` (its other
+/// keys as the file gives them), in the file's still water: what a tether adds to a step.
+pub fn tethered(vehicle: Vehicle, segments: usize) -> Result<Simulation, String> {
+    let path = crate::catalogue::scenario(Path::new(TETHER_SCENARIO));
+    let text = crate::catalogue::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let cut = text.replace("segments = 20 ", &format!("segments = {segments} "));
+    if segments != 20 && cut == text {
+        return Err(format!("{}: no `segments = 20` to change", path.display()));
+    }
+    let scenario = crate::scenario::parse(&cut, &path).map_err(|e| e.to_string())?;
+    let mut vehicle = in_open_water(vehicle);
+    scenario
+        .apply_tether(&mut vehicle)
+        .map_err(|e| e.to_string())?;
+    Ok(commanded(Simulation::new(vehicle, DEFAULT_DT_US)))
+}
+
+fn commanded(mut sim: Simulation) -> Simulation {
+    for i in 0..sim.vehicle.actuators.len() {
+        sim.set_command(i, MID_COMMAND);
+    }
+    sim
+}
+
+/// A marine craft in open water ([`OPEN_WATER_DEPTH_M`]), a submerged one
+/// [`SUBMERGED_START_DEPTH_M`] down.
+fn in_open_water(mut vehicle: Vehicle) -> Vehicle {
     if let Dynamics::Marine(body) = &vehicle.dynamics {
         let submerged = matches!(body.restoring, Restoring::Submerged { .. });
         vehicle.environment.seafloor_depth = OPEN_WATER_DEPTH_M;
@@ -69,11 +102,7 @@ pub fn driven(mut vehicle: Vehicle) -> Simulation {
             let _ = vehicle.place(&start);
         }
     }
-    let mut sim = Simulation::new(vehicle, DEFAULT_DT_US);
-    for i in 0..sim.vehicle.actuators.len() {
-        sim.set_command(i, MID_COMMAND);
-    }
-    sim
+    vehicle
 }
 
 /// The servo pulses that give every mapped actuator [`MID_COMMAND`] (1500 µs elsewhere).

@@ -51,6 +51,7 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     }
     steps(&files, args.seconds)?;
     sea_cost(&files, args.seconds)?;
+    tether_cost(&files, args.seconds)?;
     if args.frames > 0 {
         let path = files
             .iter()
@@ -173,6 +174,41 @@ fn round_trips(path: &Path, frames: u32) -> Result<(), CliError> {
     println!(
         "(floors: an instant answer on the same transport to the same scripted autopilot; best of {ROUNDS} rounds, alternating)"
     );
+    Ok(())
+}
+
+/// What a tether costs per step: the BlueROV2 alone and on scenarios/tether_rov.toml's 50 m
+/// tether in 20 and in 50 segments, timed alternately.
+fn tether_cost(files: &[PathBuf], seconds: f64) -> Result<(), CliError> {
+    let Some(path) = files.iter().find(|p| p.ends_with("bluerov2.toml")) else {
+        return Ok(());
+    };
+    let steps = (seconds * 1000.0 / f64::from(ROUNDS)).round().max(1.0) as u64;
+    println!(
+        "\n{:<22} {:>12} {:>12} {:>8} {:>10}  (scenarios/tether_rov.toml's tether, 1 ms steps)",
+        "on a tether", "alone µs", "tethered µs", "ratio", "sub-steps"
+    );
+    for segments in [20, 50] {
+        let vehicle = load_vehicle(path)?;
+        let mut alone = driven(vehicle.clone());
+        let mut on = crate::bench::tethered(vehicle, segments).map_err(CliError::Usage)?;
+        let (a, t) = compare_infallible_us(
+            ROUNDS,
+            (steps / 10).max(1),
+            steps,
+            || alone.step(),
+            || on.step(),
+        );
+        let substeps = on.tether().map_or(0, |t| t.substeps());
+        println!(
+            "{:<22} {:>12.3} {:>12.3} {:>8.2} {:>10}",
+            format!("{}, {segments} segments", on.vehicle.name),
+            a,
+            t,
+            t / a,
+            substeps
+        );
+    }
     Ok(())
 }
 

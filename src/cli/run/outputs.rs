@@ -204,5 +204,8 @@ pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliErr
     if !calm {
         outputs.status.event(&format!("sea: {described}"));
     }
+    if let Some(t) = sim.tether() {
+        outputs.status.event(&t.summary());
+    }
     Ok((sim, outputs))
 }

@@ -96,6 +96,9 @@ pub struct NodeFlow {
     pub velocity: [Vector3<f64>; MAX_NODES],
     pub acceleration: [Vector3<f64>; MAX_NODES],
     pub surface: [f64; MAX_NODES],
+    /// Whether any node's water accelerates (waves): otherwise its Froude–Krylov force is
+    /// left out without looking.
+    pub accelerating: bool,
 }
 
 impl NodeFlow {
@@ -110,6 +113,7 @@ impl NodeFlow {
             velocity: [current; MAX_NODES],
             acceleration: [Vector3::zeros(); MAX_NODES],
             surface: [0.0; MAX_NODES],
+            accelerating: false,
         }
     }
 }
@@ -311,6 +315,10 @@ impl Line {
     /// The net force on every node at state `c` with the ends where `ends` puts them, in the
     /// water `flow`; with `with_velocity` false the nodes are taken at rest (the static
     /// problem: drag from the current alone, no damping).
+    ///
+    /// One pass over the nodes: segment i is worked out at node i (it needs node i + 1, which
+    /// node i's tangent needs too) and carried to node i + 1, so nothing but the output is
+    /// stored.
     pub fn forces_into(
         &self,
         c: &Cable,
@@ -335,48 +343,47 @@ impl Line {
             let (r, v) = end.unwrap_or((c.r[i], c.v[i]));
             (r, if with_velocity { v } else { Vector3::zeros() })
         };
-
-        // Segments: the pull of segment i on node i (toward node i + 1), and its direction.
-        let mut pull = [Vector3::zeros(); MAX_SEGMENTS];
-        let mut along = [Vector3::zeros(); MAX_SEGMENTS];
-        let (mut r_prev, mut v_prev) = node(0);
-        let mut nodes = [(Vector3::zeros(), Vector3::zeros()); MAX_NODES];
-        nodes[0] = (r_prev, v_prev);
-        for i in 0..n {
-            let (r_next, v_next) = node(i + 1);
-            nodes[i + 1] = (r_next, v_next);
-            let d = r_next - r_prev;
+        // Segment i from node i to node i + 1: its pull on node i (toward i + 1) and direction.
+        let segment = |a: &(Vector3<f64>, Vector3<f64>), b: &(Vector3<f64>, Vector3<f64>)| {
+            let d = b.0 - a.0;
             let stretched = d.norm();
             let q = if stretched > 0.0 {
                 d / stretched
             } else {
                 Vector3::zeros()
             };
-            let rate = q.dot(&(v_next - v_prev));
-            let t = self.tension(stretched, rate);
-            out.tension[i] = t;
-            pull[i] = q * t;
-            along[i] = q;
-            (r_prev, v_prev) = (r_next, v_next);
-        }
+            let t = self.tension(stretched, q.dot(&(b.1 - a.1)));
+            (q * t, q, t)
+        };
 
         let area = p.area();
         let rho = water.density;
         let half_rho_d = 0.5 * rho * p.diameter;
+        let waves = flow.accelerating;
+        let (mut previous, mut here) = (node(0), node(0));
+        let mut next = node(1);
+        let (mut pull_before, mut along_before) = (Vector3::zeros(), Vector3::zeros());
         for i in 0..=n {
-            let (r, v) = nodes[i];
+            let (r, v) = here;
+            let (pull, along) = if i < n {
+                let (pull, along, t) = segment(&here, &next);
+                out.tension[i] = t;
+                (pull, along)
+            } else {
+                (Vector3::zeros(), along_before)
+            };
             // The tangent: along the chord between the node's neighbours (an end: its segment).
             let q = if i == 0 {
-                along[0]
+                along
             } else if i == n {
-                along[n - 1]
+                along_before
             } else {
-                let d = nodes[i + 1].0 - nodes[i - 1].0;
+                let d = next.0 - previous.0;
                 let len = d.norm();
                 if len > 0.0 {
                     d / len
                 } else {
-                    along[i]
+                    along
                 }
             };
             out.tangent[i] = q;
@@ -388,27 +395,20 @@ impl Line {
             let displaced = rho * area * wet_length;
             out.displaced_mass[i] = displaced;
 
-            let mut f = Vector3::new(
-                0.0,
-                0.0,
-                (p.mass_per_m * length - displaced) * water.gravity,
-            );
-            if i < n {
-                f += pull[i];
-            }
-            if i > 0 {
-                f -= pull[i - 1];
-            }
+            let mut f = pull - pull_before;
+            f.z += (p.mass_per_m * length - displaced) * water.gravity;
             if wet > 0.0 {
                 let relative = flow.velocity[i] - v;
-                let vq = q * q.dot(&relative);
+                // Along the line and across it: |vq| is |q·u|, no square root.
+                let along_flow = q.dot(&relative);
+                let vq = q * along_flow;
                 let vp = relative - vq;
                 let shared = half_rho_d * wet_length;
                 f += vp * (vp.norm() * p.cd_normal * shared);
-                f += vq * (vq.norm() * p.cd_tangential * PI * shared);
-                let a = &flow.acceleration[i];
-                if a.x != 0.0 || a.y != 0.0 || a.z != 0.0 {
+                f += vq * (along_flow.abs() * p.cd_tangential * PI * shared);
+                if waves {
                     // Froude–Krylov and the water's added mass on its acceleration.
+                    let a = &flow.acceleration[i];
                     let aq = q * q.dot(a);
                     let ap = a - aq;
                     f += ap * (displaced * (1.0 + p.ca_normal))
@@ -425,6 +425,14 @@ impl Line {
                 };
             }
             out.force[i] = f;
+            if i < n {
+                previous = here;
+                here = next;
+                if i + 2 <= n {
+                    next = node(i + 2);
+                }
+                (pull_before, along_before) = (pull, along);
+            }
         }
     }
 
