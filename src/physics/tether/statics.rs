@@ -89,7 +89,6 @@ pub fn settle(
     let p = &line.props;
     let l = line.segment_length;
     let mut forces = NodeForces::new();
-    let mut mass = [0.0; super::line::MAX_NODES];
     for v in c.v.iter_mut() {
         *v = Vector3::zeros();
     }
@@ -109,24 +108,23 @@ pub fn settle(
         // Each segment's stiffness along it and across it (EA/l, T/l), and the seabed's under
         // a node on it: a node's fictitious mass is what they add up to around it, twice over,
         // so that a unit step is stable (Gershgorin).
-        let mut k_prev = 0.0;
-        for i in 0..n {
+        let stiffness = |i: usize| {
             let stretched = (c.r[i + 1] - c.r[i]).norm().max(1e-9);
-            let k = p.ea / l + forces.tension[i] / stretched;
-            if i > 0 {
-                let seabed = if c.r[i].z > water.seafloor_depth - p.diameter {
-                    p.seabed_stiffness * p.diameter * l
-                } else {
-                    0.0
-                };
-                mass[i] = k_prev + k + seabed;
-            }
-            k_prev = k;
-        }
+            p.ea / l + forces.tension[i] / stretched
+        };
+        let mut k_before = stiffness(0);
         let mut kinetic = 0.0;
         for i in 1..n {
-            c.v[i] += forces.force[i] / mass[i];
-            kinetic += mass[i] * c.v[i].norm_squared();
+            let k = stiffness(i);
+            let seabed = if c.r[i].z > water.seafloor_depth - p.diameter {
+                p.seabed_stiffness * p.diameter * l
+            } else {
+                0.0
+            };
+            let mass = k_before + k + seabed;
+            k_before = k;
+            c.v[i] += forces.force[i] / mass;
+            kinetic += mass * c.v[i].norm_squared();
         }
         if kinetic < kinetic_before {
             // Past the peak: stop every node where it is and start again from rest.
