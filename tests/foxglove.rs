@@ -463,33 +463,12 @@ fn simulate_records_every_channel_at_its_rate() {
     assert_eq!(plane_z("seafloor"), 200.0);
 }
 
-/// The ROV driven away from its dock until the tether is taut (scenarios/tether_rov.toml).
-const TAUT: [&str; 8] = [
-    "--set",
-    "motor1=-0.6",
-    "--set",
-    "motor2=-0.6",
-    "--set",
-    "motor3=0.6",
-    "--set",
-    "motor4=0.6",
-];
-
 #[test]
 fn the_tether_is_a_line_through_its_nodes_coloured_by_tension() {
     let file = temp("tether.mcap");
-    let mut args = vec![
-        "simulate",
-        "bluerov2",
-        "--scenario",
-        "tether_rov",
-        "--duration",
-        "40",
-        "--record",
-        file.to_str().unwrap(),
-    ];
-    args.extend(TAUT);
-    let o = marine_sitl(&args);
+    // Driven away from its dock until the tether is taut.
+    let args = tethered_rov_driven_away("40", "--record", &file);
+    let o = marine_sitl(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rec = read_recording(&file);
     let _ = std::fs::remove_file(&file);

@@ -9,6 +9,7 @@
 //! its figures.
 
 mod common;
+use common::counting::{allocations, Counting};
 use common::*;
 use marine_sitl::actuators::allocation::allocation_matrix;
 use marine_sitl::link::ardupilot::{encode_servo_packet, ArduPilotLink};
@@ -16,37 +17,9 @@ use marine_sitl::physics::BodyState;
 use marine_sitl::sim::{Simulation, DEFAULT_DT_US};
 use marine_sitl::vehicle::SimState;
 use nalgebra::{Matrix6, Vector6};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-/// Counts allocations per thread (the test harness runs tests on threads of their own, and
-/// their allocations must not be counted against each other).
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.realloc(ptr, layout, new_size)
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(|c| c.get())
-}
 
 fn heavy() -> marine_sitl::Vehicle {
     marine_sitl::config::load_vehicle(&repo().join("params/vehicles/bluerov2_heavy.toml")).unwrap()

@@ -60,6 +60,63 @@ fn at_rest(
     )
 }
 
+/// The closed form a case is held against: the point at unstretched arc `s` from the top end,
+/// the tension at the top and at the bottom end, and the sag the shape's error is a fraction of.
+struct Exact<'a> {
+    what: &'a str,
+    at: &'a dyn Fn(f64) -> Vector3<f64>,
+    tension: [f64; 2],
+    sag: f64,
+}
+
+/// Settles the line of `props` and `length` in 20 and in 50 segments and holds its nodes and
+/// end tensions against `exact`, within 1 %.
+#[allow(clippy::too_many_arguments)]
+fn against(
+    props: LineProperties,
+    length: f64,
+    top: Vector3<f64>,
+    bottom: Vector3<f64>,
+    flow: &NodeFlow,
+    load: Vector3<f64>,
+    exact: &Exact,
+) {
+    for segments in [20, 50] {
+        let line = Line {
+            props,
+            segments,
+            segment_length: length / segments as f64,
+        };
+        println!("{}, {segments} segments:", exact.what);
+        let (nodes, tension) = at_rest(&line, top, bottom, flow, load);
+        let worst = nodes
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (r - (exact.at)(i as f64 * line.segment_length)).norm())
+            .fold(0.0, f64::max);
+        let error = [0, 1].map(|k| (tension[k] - exact.tension[k]) / exact.tension[k]);
+        println!(
+            "  shape: {worst:.3e} m at worst = {:.3} % of the {:.2} m sag; top tension {:.3} N vs {:.3} N ({:+.3} %), bottom {:.3} N vs {:.3} N ({:+.3} %)",
+            100.0 * worst / exact.sag,
+            exact.sag,
+            tension[0],
+            exact.tension[0],
+            100.0 * error[0],
+            tension[1],
+            exact.tension[1],
+            100.0 * error[1]
+        );
+        assert!(
+            worst / exact.sag < 0.01,
+            "{segments} segments: shape off by {worst} m"
+        );
+        assert!(
+            error.iter().all(|e| e.abs() < 0.01),
+            "{segments} segments: {error:?}"
+        );
+    }
+}
+
 #[test]
 fn a_cable_hanging_between_two_points_is_the_elastic_catenary() {
     // A 40 m, 10 mm line of 0.5 kg/m (4.1 N/m in the water) from 10 m down to a point 30 m
@@ -72,55 +129,23 @@ fn a_cable_hanging_between_two_points_is_the_elastic_catenary() {
     let cat = ElasticCatenary::solve(30.0, 10.0, length, p.ea, w).unwrap();
     let sag = (0..=1000)
         .map(|i| {
-            let s = length * i as f64 / 1000.0;
-            let (x, z) = cat.at(s);
+            let (x, z) = cat.at(length * i as f64 / 1000.0);
             // Below the chord from A (0, 0) to B (30, 10).
             (x * 10.0 / 30.0 - z) * 30.0 / (30.0f64.powi(2) + 10.0f64.powi(2)).sqrt()
         })
         .fold(0.0, f64::max);
-    for segments in [20, 50] {
-        let line = Line {
-            props: p,
-            segments,
-            segment_length: length / segments as f64,
-        };
-        println!("hanging, {segments} segments:");
-        let (nodes, [t_top, t_bottom]) = at_rest(
-            &line,
-            top,
-            bottom,
-            &NodeFlow::still(),
-            Vector3::new(0.0, 0.0, w),
-        );
-        let mut worst: f64 = 0.0;
-        for (i, r) in nodes.iter().enumerate() {
-            let (x, z) = cat.at(length - i as f64 * line.segment_length);
-            let exact = bottom + Vector3::new(-x, 0.0, -z);
-            worst = worst.max((r - exact).norm());
-        }
-        let (e_top, e_bottom) = (
-            (t_top - cat.tension(length)) / cat.tension(length),
-            (t_bottom - cat.tension(0.0)) / cat.tension(0.0),
-        );
-        println!(
-            "  shape: {:.3e} m at worst = {:.3} % of the {:.2} m sag; top tension {t_top:.3} N vs {:.3} N ({:+.3} %), bottom {t_bottom:.3} N vs {:.3} N ({:+.3} %)",
-            worst,
-            100.0 * worst / sag,
-            sag,
-            cat.tension(length),
-            100.0 * e_top,
-            cat.tension(0.0),
-            100.0 * e_bottom
-        );
-        assert!(
-            worst / sag < 0.01,
-            "{segments} segments: shape off by {worst} m"
-        );
-        assert!(
-            e_top.abs() < 0.01 && e_bottom.abs() < 0.01,
-            "{segments} segments"
-        );
-    }
+    let at = |s: f64| {
+        let (x, z) = cat.at(length - s);
+        bottom + Vector3::new(-x, 0.0, -z)
+    };
+    let exact = Exact {
+        what: "hanging",
+        at: &at,
+        tension: [cat.tension(length), cat.tension(0.0)],
+        sag,
+    };
+    let load = Vector3::new(0.0, 0.0, w);
+    against(p, length, top, bottom, &NodeFlow::still(), load, &exact);
 }
 
 #[test]
@@ -136,46 +161,24 @@ fn a_neutral_cable_across_a_uniform_current_is_the_drag_catenary() {
     let load = 0.5 * WATER.density * d * p.cd_normal * current.norm_squared();
     let length = 30.0;
     let cat = DragCatenary::solve(25.0, length, p.ea, load).unwrap();
-    for segments in [20, 50] {
-        let line = Line {
-            props: p,
-            segments,
-            segment_length: length / segments as f64,
-        };
-        println!("across a current, {segments} segments:");
-        let (nodes, [t_top, t_bottom]) = at_rest(
-            &line,
-            top,
-            bottom,
-            &NodeFlow::uniform(current),
-            Vector3::new(0.0, load, 0.0),
-        );
-        let mut worst: f64 = 0.0;
-        for (i, r) in nodes.iter().enumerate() {
-            let (x, y) = cat.at(i as f64 * line.segment_length);
-            let exact = top + Vector3::new(x + 12.5, y, 0.0);
-            worst = worst.max((r - exact).norm());
-        }
-        let (e_top, e_bottom) = (
-            (t_top - cat.tension) / cat.tension,
-            (t_bottom - cat.tension) / cat.tension,
-        );
-        println!(
-            "  shape: {:.3e} m at worst = {:.3} % of the {:.2} m sag; tension {:.3} N: top {t_top:.3} N ({:+.3} %), bottom {t_bottom:.3} N ({:+.3} %)",
-            worst,
-            100.0 * worst / cat.sag(),
-            cat.sag(),
-            cat.tension,
-            100.0 * e_top,
-            100.0 * e_bottom
-        );
-        assert!(
-            worst / cat.sag() < 0.01,
-            "{segments} segments: shape off by {worst} m"
-        );
-        assert!(
-            e_top.abs() < 0.01 && e_bottom.abs() < 0.01,
-            "{segments} segments"
-        );
-    }
+    let at = |s: f64| {
+        let (x, y) = cat.at(s);
+        top + Vector3::new(x + 12.5, y, 0.0)
+    };
+    let exact = Exact {
+        what: "across a current",
+        at: &at,
+        tension: [cat.tension; 2],
+        sag: cat.sag(),
+    };
+    let flow = NodeFlow::uniform(current);
+    against(
+        p,
+        length,
+        top,
+        bottom,
+        &flow,
+        Vector3::new(0.0, load, 0.0),
+        &exact,
+    );
 }

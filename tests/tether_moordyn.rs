@@ -6,7 +6,8 @@
 //! Two runs keep the line taut, where MoorDyn's rules and a tether's agree; the third lets it
 //! go slack, and is replayed under MoorDyn's rule (its damping pushes on a slack segment:
 //! `SlackRule`), and under ours to say how far apart the two rules take it.
-//! `--nocapture` prints the errors (docs/tether.md quotes them).
+//! `--nocapture` prints the errors (docs/tether.md quotes them); with `TETHER_TRACE=1` also
+//! both tensions every 0.5 s beside MoorDyn's.
 
 mod common;
 use common::reference;
@@ -104,6 +105,20 @@ fn top_motion(r: &Reference, t: f64) -> (Vector3<f64>, Vector3<f64>) {
     )
 }
 
+/// The top end over a coupling step from `t`: as MoorDyn moves a coupled point, from its place
+/// at its velocity, both given at the step's start; or fixed.
+fn top_end(r: &Reference, t: f64, moving: bool) -> End {
+    if !moving {
+        return End::fixed(r.top);
+    }
+    let (p, v) = top_motion(r, t);
+    End::Moving {
+        position: p,
+        velocity: v,
+        acceleration: Vector3::zeros(),
+    }
+}
+
 struct Errors {
     position: f64,
     motion: f64,
@@ -128,10 +143,7 @@ fn replay(name: &str, moving_top: bool, slack: SlackRule) -> Errors {
         NodeFlow::uniform(r.current)
     };
     let modes = Modes::of(&line, &r.water, 10.0, true);
-    let substeps = std::env::var("TETHER_SUBSTEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(modes.substeps(r.coupling_dt));
+    let substeps = modes.substeps(r.coupling_dt);
     println!(
         "{name} ({slack:?}): line sub-step {:.3} ms (stable to {:.3} ms), {substeps} a {} ms coupling step",
         modes.substep * 1e3,
@@ -149,16 +161,7 @@ fn replay(name: &str, moving_top: bool, slack: SlackRule) -> Errors {
     };
     for (k, row) in table.iter().enumerate() {
         let t = row[0];
-        let top_now = if moving_top {
-            let (p, v) = top_motion(&r, t);
-            End::Moving {
-                position: p,
-                velocity: v,
-                acceleration: Vector3::zeros(),
-            }
-        } else {
-            End::fixed(r.top)
-        };
+        let top_now = top_end(&r, t, moving_top);
         for i in 0..=n {
             let theirs = node(row, i);
             e.position = e.position.max((cable.r[i] - theirs).norm());
@@ -168,7 +171,7 @@ fn replay(name: &str, moving_top: bool, slack: SlackRule) -> Errors {
         if k > 0 {
             let forces = stepper.forces(&line, &cable, &[anchor, top_now], &flow, &r.water);
             let ours = [forces.tension[0], forces.tension[n - 1]];
-            if std::env::var_os("TETHER_TRACE").is_some() && (k % 10 == 0 || t < 1.6) {
+            if std::env::var_os("TETHER_TRACE").is_some() && k % 10 == 0 {
                 println!(
                     "t {t:.2} anchor {:.3} vs {:.3}  top {:.3} vs {:.3}  node10 {:.3} m off",
                     ours[0],
@@ -189,17 +192,7 @@ fn replay(name: &str, moving_top: bool, slack: SlackRule) -> Errors {
         // To the next row, in coupling steps over which the top end moves as MoorDyn moves
         // a coupled point: from its place, at its velocity, both given at the step's start.
         for j in 0..every {
-            let tj = t + j as f64 * r.coupling_dt;
-            let top = if moving_top {
-                let (p, v) = top_motion(&r, tj);
-                End::Moving {
-                    position: p,
-                    velocity: v,
-                    acceleration: Vector3::zeros(),
-                }
-            } else {
-                End::fixed(r.top)
-            };
+            let top = top_end(&r, t + j as f64 * r.coupling_dt, moving_top);
             stepper.advance(
                 &line,
                 &mut cable,

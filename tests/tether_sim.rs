@@ -6,36 +6,15 @@
 //! puts the line back; the winch pays out and hauls in.
 
 mod common;
+use common::counting::{allocations, Counting};
 use common::*;
 use marine_sitl::config::{build_vehicle, parse_vehicle_str};
 use marine_sitl::sea::waves::{SeawaySpec, Spectrum};
 use marine_sitl::sea::{CurrentProfile, CurrentSpec, SeaSpec};
 use marine_sitl::tether_run::WinchWindow;
 use marine_sitl::Simulation;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-/// Counts allocations per thread, as tests/soak.rs does: the step loop must make none.
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
+/// The step loop must make no allocation: counted.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
@@ -325,12 +304,12 @@ fn the_step_loop_allocates_nothing_with_a_tether_in_a_sea() {
     forward(&mut sim, 0.3);
     // Past the first wave samples and the first row of everything kept.
     sim.advance(100_000);
-    let before = ALLOCATIONS.with(|c| c.get());
+    let before = allocations();
     for _ in 0..20_000 {
         sim.step();
         let _ = sim.kinematics();
     }
-    let made = ALLOCATIONS.with(|c| c.get()) - before;
+    let made = allocations() - before;
     assert!(sim.blow_up().is_none());
     assert_eq!(made, 0, "{made} allocations in 20 000 steps");
 }
@@ -399,27 +378,8 @@ fn a_scenario_s_tether_that_cannot_reach_is_refused_naming_the_line_and_key() {
 #[test]
 fn the_csv_carries_the_tether_s_pull_its_direction_and_the_length_out() {
     let path = std::env::temp_dir().join(format!("tether-{}.csv", std::process::id()));
-    let mut args = vec![
-        "simulate",
-        "bluerov2",
-        "--scenario",
-        "tether_rov",
-        "--duration",
-        "60",
-        "--out",
-        path.to_str().unwrap(),
-    ];
-    args.extend([
-        "--set",
-        "motor1=-0.6",
-        "--set",
-        "motor2=-0.6",
-        "--set",
-        "motor3=0.6",
-        "--set",
-        "motor4=0.6",
-    ]);
-    let o = marine_sitl(&args);
+    let args = tethered_rov_driven_away("60", "--out", &path);
+    let o = marine_sitl(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = RefTrajectory::read(&path);
     let _ = std::fs::remove_file(&path);

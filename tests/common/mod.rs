@@ -1,11 +1,28 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod counting;
+
 use marine_sitl::config::{build_vehicle, parse_vehicle_str};
 use marine_sitl::{Simulation, Vehicle};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+
+/// `simulate`'s arguments for the BlueROV2 of scenarios/tether_rov.toml driven away from its
+/// dock at 60 % (ArduSub's vectored mixing: motors 1 and 2 push back, 3 and 4 ahead) for
+/// `seconds`, writing `flag` (`--out`, `--record`) to `path`.
+pub fn tethered_rov_driven_away(seconds: &str, flag: &str, path: &Path) -> Vec<String> {
+    let mut args: Vec<String> = ["simulate", "bluerov2", "--scenario", "tether_rov"]
+        .map(String::from)
+        .to_vec();
+    args.extend(["--duration", seconds, flag].map(String::from));
+    args.push(path.display().to_string());
+    for set in ["motor1=-0.6", "motor2=-0.6", "motor3=0.6", "motor4=0.6"] {
+        args.extend(["--set".to_string(), set.to_string()]);
+    }
+    args
+}
 
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
