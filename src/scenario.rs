@@ -33,14 +33,16 @@ pub struct ScenarioFile {
     pub winch: Vec<WinchSection>,
 }
 
+/// One `[[winch]]` window; its values with their places in the file, so that an error names
+/// the line of the window it is in.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WinchSection {
-    pub from_s: f64,
+    pub from_s: toml::Spanned<f64>,
     /// To the end of the run if absent.
-    pub to_s: Option<f64>,
+    pub to_s: Option<toml::Spanned<f64>>,
     /// m/s, positive paying out.
-    pub rate_m_s: f64,
+    pub rate_m_s: toml::Spanned<f64>,
 }
 
 fn one() -> u64 {
@@ -421,28 +423,44 @@ fn winch(
             format!("at most {MAX_WINCH_WINDOWS} windows, got {}", tables.len()),
         ));
     }
+    let at = |value: &toml::Spanned<f64>, key: &str, reason: String| ScenarioError::Invalid {
+        path: c.path.display().to_string(),
+        line: crate::faults::line_of(c.text, value.span().start),
+        key: format!("winch.{key}"),
+        reason,
+    };
     let mut out = Vec::with_capacity(tables.len());
     for w in tables {
-        let from = c.non_negative("winch", "from_s", w.from_s)?;
-        let to = match w.to_s {
-            None => f64::INFINITY,
-            Some(to) if to.is_finite() && to > from => to,
+        let from = *w.from_s.get_ref();
+        if !(from.is_finite() && from >= 0.0) {
+            return Err(at(
+                &w.from_s,
+                "from_s",
+                format!("must be zero or positive, got {from}"),
+            ));
+        }
+        let to_us = match &w.to_s {
+            None => u64::MAX,
+            Some(to) if to.get_ref().is_finite() && *to.get_ref() > from => {
+                (to.get_ref() * 1e6).round() as u64
+            }
             Some(to) => {
-                return Err(c.invalid(
-                    "winch",
-                    "to_s",
-                    format!("must be after from_s ({from} s), got {to}"),
-                ))
+                let reason = format!("must be after from_s ({from} s), got {}", to.get_ref());
+                return Err(at(to, "to_s", reason));
             }
         };
+        let rate = *w.rate_m_s.get_ref();
+        if !rate.is_finite() {
+            return Err(at(
+                &w.rate_m_s,
+                "rate_m_s",
+                format!("{rate} is not a finite number"),
+            ));
+        }
         out.push(WinchWindow {
             from_us: (from * 1e6).round() as u64,
-            to_us: if to.is_finite() {
-                (to * 1e6).round() as u64
-            } else {
-                u64::MAX
-            },
-            rate_m_s: c.finite("winch", "rate_m_s", w.rate_m_s)?,
+            to_us,
+            rate_m_s: rate,
         });
     }
     Ok(out)

@@ -74,6 +74,14 @@ fn bad_scenarios_name_the_file_the_line_and_the_key() {
             "[waves]\nspectrum = \"choppy\"\n",
             "unknown variant `choppy`",
         ),
+        (
+            "[[winch]]\nfrom_s = 1.0\nrate_m_s = 0.5\n[[winch]]\nfrom_s = 5.0\nto_s = 2.0\nrate_m_s = 0.1\n",
+            "test.toml:6: winch.to_s: must be after from_s (5 s), got 2",
+        ),
+        (
+            "[tether]\nlength_m = 50.0\ncolour = \"yellow\"\n",
+            "unknown field `colour`",
+        ),
     ];
     for (text, says) in cases {
         let err = scenario::parse(text, &path).unwrap_err().to_string();

@@ -376,6 +376,21 @@ fn a_scenario_s_tether_that_cannot_reach_is_refused_naming_the_line_and_key() {
 }
 
 #[test]
+fn a_winch_without_a_tether_is_refused() {
+    let path = repo().join("scenarios/test.toml");
+    let s =
+        marine_sitl::scenario::parse("[[winch]]\nfrom_s = 1.0\nrate_m_s = 0.5\n", &path).unwrap();
+    let err = s
+        .apply_tether(&mut load("bluerov2.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("test.toml:2: winch.from_s: a winch needs a tether"),
+        "{err}"
+    );
+}
+
+#[test]
 fn the_csv_carries_the_tether_s_pull_its_direction_and_the_length_out() {
     let path = std::env::temp_dir().join(format!("tether-{}.csv", std::process::id()));
     let args = tethered_rov_driven_away("60", "--out", &path);
