@@ -10,8 +10,8 @@
 //! (Bᵀ·M⁻¹·B, from the 6×6 M) times the line's pull. So a taut tether stops the vehicle within
 //! the step, not a step late; what the held forces leave out is put right at the step's end,
 //! when the line's end is put back on the attachment point where the vehicle's own RK4 step
-//! took it. Against the same run coupled at every sub-step, a 1 ms vehicle step agrees to
-//! a fraction of a millimetre (tests/tether_sim.rs).
+//! took it. Against the same run at a 0.2 ms vehicle step, 1 ms and 10 ms steps agree to
+//! hundredths of a millimetre and 0.1 % of the pull through a snatch (tests/tether_sim.rs).
 
 use crate::physics::tether::line::{NodeForces, Stepper, MAX_NODES, MAX_SEGMENTS};
 use crate::physics::tether::modes::Modes;
