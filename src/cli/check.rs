@@ -16,19 +16,9 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 
-pub fn run(path: &Path, scenario: Option<std::path::PathBuf>) -> Result<(), CliError> {
-    let (v, sea) = match scenario {
-        None => (load_vehicle(path)?, crate::sea::SeaSpec::default()),
-        Some(scenario) => {
-            let sea = super::load::SeaArgs {
-                scenario: Some(scenario),
-                ..Default::default()
-            };
-            let (v, spec, _) = super::load::load_placed(path, None, None, &sea)?;
-            (v, spec)
-        }
-    };
-    print!("{}", report_in(&v, &sea));
+pub fn run(path: &Path) -> Result<(), CliError> {
+    let v = load_vehicle(path)?;
+    print!("{}", report(&v));
     Ok(())
 }
 
@@ -62,6 +52,18 @@ pub fn restoring_stiffness(v: &Vehicle, b: &MarineBody) -> (Option<f64>, f64, f6
 
 pub fn natural_period(mass: f64, stiffness: f64) -> Option<f64> {
     (stiffness > 0.0).then(|| 2.0 * PI * (mass / stiffness).sqrt())
+}
+
+/// `check --scenario`: the vehicle placed as the scenario starts it, with its tether, and
+/// the tether at rest in its current.
+pub fn run_in(path: &Path, scenario: &Path) -> Result<(), CliError> {
+    let sea = super::load::SeaArgs {
+        scenario: Some(scenario.to_path_buf()),
+        ..Default::default()
+    };
+    let (v, spec, _) = super::load::load_placed(path, None, None, &sea)?;
+    print!("{}", report_in(&v, &spec));
+    Ok(())
 }
 
 pub fn report(v: &Vehicle) -> String {

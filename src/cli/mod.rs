@@ -60,7 +60,10 @@ pub enum Command {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(args),
-        Command::Check { vehicle, scenario } => check::run(&vehicle, scenario),
+        Command::Check { vehicle, scenario } => match scenario {
+            None => check::run(&vehicle),
+            Some(s) => check::run_in(&vehicle, &s),
+        },
         Command::Run(args) => run::run(args),
         Command::Launch(args) => launch::run(args),
         Command::Setup(args) => setup::run(args),

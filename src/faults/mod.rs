@@ -27,8 +27,7 @@ mod link;
 mod parse;
 
 pub use link::LinkImpairment;
-pub(crate) use parse::line_of;
-pub use parse::{fault_from_table, faults_from_toml, parse_fault, FaultTable, TARGETS};
+pub use parse::{fault_from_table, faults_from_toml, line_of, parse_fault, FaultTable, TARGETS};
 
 use crate::actuators::PerActuator;
 use crate::sensors::SensorFaults;

@@ -367,7 +367,7 @@ impl FaultTable {
 }
 
 /// 1-based line of a byte offset.
-pub(crate) fn line_of(source: &str, offset: usize) -> usize {
+pub fn line_of(source: &str, offset: usize) -> usize {
     let end = offset.min(source.len());
     source.as_bytes()[..end]
         .iter()
