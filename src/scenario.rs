@@ -1,6 +1,7 @@
 //! Scenario files (`scenarios/*.toml`, `--scenario FILE`): where a run starts and the sea it
-//! meets — waves, wind, a current with a depth profile — and the one-off flags that say the
-//! same for the common cases (`--waves`, `--wind`, `--current`).
+//! meets — waves, wind, a current with a depth profile — a tether (replacing the vehicle
+//! file's) and its winch's timeline, and the one-off flags that say the same for the common
+//! cases (`--waves`, `--wind`, `--current`).
 //!
 //! Closed to unknown keys like vehicle files; errors name the file, the line and the key.
 //!
@@ -30,6 +31,11 @@ pub struct ScenarioFile {
     pub fault: Vec<crate::faults::FaultTable>,
     /// MAVLink signing keys: one for every endpoint, and any endpoint's own.
     pub signing: Option<SigningSection>,
+    /// A tether for the vehicle, replacing its file's (docs/tether.md).
+    pub tether: Option<crate::config::tether::TetherSection>,
+    /// The tether's winch: pay-out (positive rate) and haul-in over windows of the run.
+    #[serde(default)]
+    pub winch: Vec<WinchSection>,
 }
 
 /// `[signing]`: `key_file` or `passphrase_file` for every MAVLink endpoint; `[signing.hil]`,
@@ -71,6 +77,18 @@ pub struct ScenarioSigning {
     pub hil: Option<KeyChoice>,
     pub gcs: Option<KeyChoice>,
     pub side_channel: Option<KeyChoice>,
+}
+
+/// One `[[winch]]` window; its values with their places in the file, so that an error names
+/// the line of the window it is in.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WinchSection {
+    pub from_s: toml::Spanned<f64>,
+    /// To the end of the run if absent.
+    pub to_s: Option<toml::Spanned<f64>>,
+    /// m/s, positive paying out.
+    pub rate_m_s: toml::Spanned<f64>,
 }
 
 fn one() -> u64 {
@@ -199,6 +217,10 @@ pub struct Scenario {
     /// The `[[fault]]` tables, turned into faults once the vehicle (its actuator names) is
     /// known: [`Scenario::faults`].
     fault_tables: Vec<crate::faults::FaultTable>,
+    /// The `[tether]` table, turned into a tether once the vehicle (its water) is known:
+    /// [`Scenario::apply_tether`].
+    tether: Option<crate::config::tether::TetherSection>,
+    winch: Vec<crate::physics::tether::WinchWindow>,
     source: String,
     path: std::path::PathBuf,
 }
@@ -213,6 +235,43 @@ impl Scenario {
             .iter()
             .map(|t| t.to_fault(actuators, &self.source, &self.path))
             .collect()
+    }
+
+    /// Gives the vehicle the scenario's tether (in place of its file's) and the winch's
+    /// timeline, and refuses a tether that cannot reach the vehicle where it starts (errors:
+    /// file, line, key). Before the vehicle is placed: placing it checks the tether again.
+    pub fn apply_tether(&self, vehicle: &mut crate::Vehicle) -> Result<(), ScenarioError> {
+        let c = Checker {
+            path: &self.path,
+            text: &self.source,
+        };
+        if let Some(s) = &self.tether {
+            if vehicle.marine().is_none() {
+                return Err(c.invalid("tether", "length_m", "[tether] is for marine craft"));
+            }
+            let invalid = |key: &str, reason: String| c.invalid("tether", key, reason);
+            let t = crate::config::tether::build_tether(
+                s,
+                vehicle.environment.water_density,
+                &invalid,
+            )?;
+            let water = crate::physics::tether::Water::of(&vehicle.environment);
+            if let Some((key, why)) = t.refusal(&vehicle.initial, &water) {
+                return Err(invalid(key, why));
+            }
+            vehicle.tether = Some(t);
+        }
+        if !self.winch.is_empty() {
+            let Some(t) = vehicle.tether.as_mut() else {
+                return Err(c.invalid(
+                    "winch",
+                    "from_s",
+                    "a winch needs a tether: give [tether] here or in the vehicle file",
+                ));
+            };
+            t.winch = crate::physics::tether::Winch::new(&self.winch);
+        }
+        Ok(())
     }
 }
 
@@ -352,6 +411,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         None => ScenarioSigning::default(),
         Some(s) => signing(&c, s)?,
     };
+    let winch = winch(&c, &file.winch)?;
     Ok(Scenario {
         description: file.description,
         start,
@@ -363,6 +423,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         },
         signing,
         fault_tables: file.fault,
+        tether: file.tether,
+        winch,
         source: text.to_string(),
         path: path.to_path_buf(),
     })
@@ -443,6 +505,62 @@ fn waves(c: &Checker, w: &WavesSection) -> Result<SeawaySpec, ScenarioError> {
         components: w.components,
         seed: w.seed,
     })
+}
+
+/// The `[[winch]]` windows, in µs of the run.
+fn winch(
+    c: &Checker,
+    tables: &[WinchSection],
+) -> Result<Vec<crate::physics::tether::WinchWindow>, ScenarioError> {
+    use crate::physics::tether::{WinchWindow, MAX_WINCH_WINDOWS};
+    if tables.len() > MAX_WINCH_WINDOWS {
+        return Err(c.invalid(
+            "winch",
+            "from_s",
+            format!("at most {MAX_WINCH_WINDOWS} windows, got {}", tables.len()),
+        ));
+    }
+    let at = |value: &toml::Spanned<f64>, key: &str, reason: String| ScenarioError::Invalid {
+        path: c.path.display().to_string(),
+        line: crate::faults::line_of(c.text, value.span().start),
+        key: format!("winch.{key}"),
+        reason,
+    };
+    let mut out = Vec::with_capacity(tables.len());
+    for w in tables {
+        let from = *w.from_s.get_ref();
+        if !(from.is_finite() && from >= 0.0) {
+            return Err(at(
+                &w.from_s,
+                "from_s",
+                format!("must be zero or positive, got {from}"),
+            ));
+        }
+        let to_us = match &w.to_s {
+            None => u64::MAX,
+            Some(to) if to.get_ref().is_finite() && *to.get_ref() > from => {
+                (to.get_ref() * 1e6).round() as u64
+            }
+            Some(to) => {
+                let reason = format!("must be after from_s ({from} s), got {}", to.get_ref());
+                return Err(at(to, "to_s", reason));
+            }
+        };
+        let rate = *w.rate_m_s.get_ref();
+        if !rate.is_finite() {
+            return Err(at(
+                &w.rate_m_s,
+                "rate_m_s",
+                format!("{rate} is not a finite number"),
+            ));
+        }
+        out.push(WinchWindow {
+            from_us: (from * 1e6).round() as u64,
+            to_us,
+            rate_m_s: rate,
+        });
+    }
+    Ok(out)
 }
 
 fn variation(c: &Checker, t: &str, v: &VariationSection) -> Result<Variation, ScenarioError> {

@@ -25,6 +25,8 @@ fn every_shipped_scenario_loads_and_runs_on_its_vehicles() {
         ("sea_state_3_boats.toml", "asv_rudder.toml"),
         ("current_shear_rov.toml", "bluerov2.toml"),
         ("current_shear_rov.toml", "bluerov2_heavy.toml"),
+        ("tether_rov.toml", "bluerov2.toml"),
+        ("tether_rov.toml", "bluerov2_heavy.toml"),
     ];
     for (s, v) in cases {
         let o = marine_sitl(&[
@@ -71,6 +73,14 @@ fn bad_scenarios_name_the_file_the_line_and_the_key() {
         (
             "[waves]\nspectrum = \"choppy\"\n",
             "unknown variant `choppy`",
+        ),
+        (
+            "[[winch]]\nfrom_s = 1.0\nrate_m_s = 0.5\n[[winch]]\nfrom_s = 5.0\nto_s = 2.0\nrate_m_s = 0.1\n",
+            "test.toml:6: winch.to_s: must be after from_s (5 s), got 2",
+        ),
+        (
+            "[tether]\nlength_m = 50.0\ncolour = \"yellow\"\n",
+            "unknown field `colour`",
         ),
     ];
     for (text, says) in cases {

@@ -53,7 +53,24 @@ pub fn natural_period(mass: f64, stiffness: f64) -> Option<f64> {
     (stiffness > 0.0).then(|| 2.0 * PI * (mass / stiffness).sqrt())
 }
 
+/// `check --scenario`: the vehicle placed as the scenario starts it, with its tether, and
+/// the tether at rest in its current.
+pub fn run_in(path: &Path, scenario: &Path) -> Result<(), CliError> {
+    let sea = super::load::SeaArgs {
+        scenario: Some(scenario.to_path_buf()),
+        ..Default::default()
+    };
+    let (v, spec, _) = super::load::load_placed(path, None, None, &sea)?;
+    print!("{}", report_in(&v, &spec));
+    Ok(())
+}
+
 pub fn report(v: &Vehicle) -> String {
+    report_in(v, &crate::sea::SeaSpec::default())
+}
+
+/// [`report`], the tether at rest in `sea`'s current (a scenario's).
+pub fn report_in(v: &Vehicle, sea: &crate::sea::SeaSpec) -> String {
     let mut o = String::new();
     let kind = match v.kind {
         VehicleKind::Surface => "surface craft",
@@ -69,6 +86,16 @@ pub fn report(v: &Vehicle) -> String {
         Dynamics::Wheeled(w) => wheeled_report(&mut o, w),
     }
     stability_report(&mut o, v);
+    if v.tether.is_some() {
+        // The tether as a run starts it: at rest with the vehicle at its start, in the sea.
+        let mut sim = crate::sim::Simulation::new(v.clone(), crate::sim::DEFAULT_DT_US);
+        sim.set_sea(sea.clone());
+        if let Some(t) = sim.tether() {
+            let recommended = crate::stability::recommended_dt(v).map_or(0.01, |a| a.dt());
+            let default = crate::sim::DEFAULT_DT_US as f64 * 1e-6;
+            o.push_str(&t.describe(&[(default, "run's"), (recommended, "simulate's")]));
+        }
+    }
     navigation_report(&mut o, v);
     links_report(&mut o, v);
     o

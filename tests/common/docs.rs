@@ -42,6 +42,7 @@ pub const PAGES: &[&str] = &[
     "docs/seeing.md",
     "docs/sea-and-faults.md",
     "docs/navigation.md",
+    "docs/tether.md",
     "docs/speed.md",
     "docs/robustness.md",
     "docs/campaigns.md",
