@@ -61,6 +61,44 @@ impl Truth {
         Ok(out)
     }
 
+    /// Each named column's mean absolute value over t in [from, to] (s): how hard the
+    /// actuators worked (their commands, −1..1) and how hard a tether pulled (N). Columns the
+    /// file lacks are left out.
+    pub fn column_means(text: &str, names: &[&str], from: f64, to: f64) -> Vec<(String, f64)> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let Some(ct) = header.iter().position(|h| *h == "t") else {
+            return Vec::new();
+        };
+        let cols: Vec<(usize, &str)> = names
+            .iter()
+            .filter_map(|n| header.iter().position(|h| h == n).map(|c| (c, *n)))
+            .collect();
+        let mut sums = vec![0.0; cols.len()];
+        let mut n = 0usize;
+        for line in lines {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != header.len() {
+                continue;
+            }
+            let Ok(t) = f[ct].parse::<f64>() else {
+                continue;
+            };
+            if t < from || t > to {
+                continue;
+            }
+            n += 1;
+            for (k, (c, _)) in cols.iter().enumerate() {
+                sums[k] += f[*c].parse::<f64>().map_or(0.0, f64::abs);
+            }
+        }
+        cols.iter()
+            .zip(sums)
+            .filter(|_| n > 0)
+            .map(|((_, name), s)| (name.to_string(), s / n as f64))
+            .collect()
+    }
+
     /// Row indices with t in [from, to] (s).
     pub fn window(&self, from: f64, to: f64) -> Vec<usize> {
         (0..self.t.len())
@@ -129,6 +167,29 @@ pub struct Evidence<'a> {
     pub flight: Option<&'a Flight>,
     /// The simulation's blow-up, if it had one.
     pub blow_up: Option<String>,
+}
+
+/// The window a case is judged over (s): the hold's (from 5 s into its phase, `hold_for_s`
+/// long) where there is one, else the mission's, else the whole run.
+pub fn judged_window(c: &CriteriaSection, truth: &Truth, flight: Option<&Flight>) -> (f64, f64) {
+    let whole = (
+        truth.t.first().copied().unwrap_or(0.0),
+        truth.t.last().copied().unwrap_or(0.0),
+    );
+    if let (Some(for_s), Some(f)) = (c.hold_for_s.as_ref().map(|x| *x.get_ref()), flight) {
+        let phase = c.hold_phase.as_ref().map(|p| p.get_ref().as_str());
+        let start = match phase {
+            Some(name) => f.phase(name).map(|(a, _)| a),
+            None => f.phases.last().map(|(_, a, _)| *a),
+        };
+        if let Some(a) = start {
+            return (a + 5.0, a + 5.0 + for_s);
+        }
+    }
+    match flight.and_then(|f| f.mission) {
+        Some((a, b)) => (a, b),
+        None => whole,
+    }
 }
 
 /// Every criterion the campaign names, measured.

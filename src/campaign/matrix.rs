@@ -57,7 +57,11 @@ impl Sea {
     pub fn describe(&self) -> String {
         let mut parts = Vec::new();
         if let Some(s) = &self.scenario {
-            parts.push(s.clone());
+            // The scenario's name, not where it was read from.
+            let name = Path::new(s)
+                .file_stem()
+                .map_or(s.clone(), |n| n.to_string_lossy().into_owned());
+            parts.push(name);
         }
         if let Some(h) = self.hs_m {
             parts.push(format!("Hs {h} m"));

@@ -125,6 +125,10 @@ pub fn csv(results: &[CaseResult]) -> String {
     for n in &names {
         let _ = write!(out, ",{n},{n}_pass");
     }
+    let efforts = effort_names(results);
+    for n in &efforts {
+        let _ = write!(out, ",effort_{n}");
+    }
     out.push('\n');
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v}"));
     let quote = |s: &str| {
@@ -176,9 +180,18 @@ pub fn csv(results: &[CaseResult]) -> String {
                 None => out.push_str(",,"),
             }
         }
+        for n in &efforts {
+            let _ = write!(out, ",{}", opt(r.effort.get(n).copied()));
+        }
         out.push('\n');
     }
     out
+}
+
+/// The actuators (and tether) any case has an effort for.
+fn effort_names(results: &[CaseResult]) -> Vec<String> {
+    let set: BTreeSet<&String> = results.iter().flat_map(|r| r.effort.keys()).collect();
+    set.into_iter().cloned().collect()
 }
 
 /// A numeric axis of the matrix: its label, and its value in a case.

@@ -4,7 +4,7 @@
 //! all, so that a run stopped half-way and started again skips what is done, and a shard's
 //! results are exactly its share of the unsharded run's.
 
-use super::criteria::{evaluate, Evidence, Measure, Truth};
+use super::criteria::{evaluate, judged_window, Evidence, Measure, Truth};
 use super::matrix::{waypoints, AutopilotKind, Campaign, Case, Sea};
 use crate::launch::run_record::rusage_seconds;
 use crate::pilot::{self, Phase};
@@ -57,6 +57,10 @@ pub struct CaseResult {
     pub cpu_s: std::collections::BTreeMap<String, f64>,
     /// marine-sitl's version and git description; the autopilot's binary.
     pub versions: std::collections::BTreeMap<String, String>,
+    /// Over the judged window (the hold, the mission, or the whole run): each actuator's mean
+    /// |command| (−1..1), and a tether's mean pull (N) as `tether_tension_n`.
+    #[serde(default)]
+    pub effort: std::collections::BTreeMap<String, f64>,
     /// The track, north and east (m), at most 300 points.
     pub track: Vec<[f64; 2]>,
     /// The route (north, east) it was judged against.
@@ -301,6 +305,7 @@ fn run_case(campaign: &Campaign, case: &Case, opts: &RunOptions) -> CaseResult {
         sim_s: 0.0,
         cpu_s: Default::default(),
         versions: Default::default(),
+        effort: Default::default(),
         track: Vec::new(),
         route: campaign.mission.route_ne_m.clone(),
         files: Vec::new(),
@@ -406,6 +411,25 @@ fn tail(text: &str, n: usize) -> String {
     lines[lines.len().saturating_sub(n)..].join("\n")
 }
 
+/// How hard the actuators (and a tether) worked over the judged window.
+fn effort(
+    campaign: &Campaign,
+    case: &Case,
+    truth_path: &Path,
+    window: (f64, f64),
+) -> std::collections::BTreeMap<String, f64> {
+    let v = &campaign.vehicles[case.vehicle];
+    let Ok(vehicle) = crate::config::load_vehicle(&v.file) else {
+        return Default::default();
+    };
+    let mut names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
+    names.push("tether_tension_n");
+    let text = std::fs::read_to_string(truth_path).unwrap_or_default();
+    Truth::column_means(&text, &names, window.0, window.1)
+        .into_iter()
+        .collect()
+}
+
 /// Open loop: `marine-sitl simulate` with the mission's commands, judged on its truth.
 fn open_loop(
     campaign: &Campaign,
@@ -471,6 +495,8 @@ fn open_loop(
     let truth = Truth::read(&truth_path)?;
     result.sim_s = truth.t.last().copied().unwrap_or(0.0);
     result.track = truth.track(TRACK_POINTS);
+    let window = judged_window(&campaign.criteria, &truth, None);
+    result.effort = effort(campaign, case, &truth_path, window);
     result.measures = evaluate(
         &campaign.criteria,
         &Evidence {
@@ -662,9 +688,12 @@ fn flown(
             tail(&log, 10)
         ));
     }
-    let truth = Truth::read(&dir.join("truth.csv"))?;
+    let truth_path = dir.join("truth.csv");
+    let truth = Truth::read(&truth_path)?;
     result.sim_s = truth.t.last().copied().unwrap_or(0.0);
     result.track = truth.track(TRACK_POINTS);
+    let window = judged_window(&campaign.criteria, &truth, Some(&flight));
+    result.effort = effort(campaign, case, &truth_path, window);
     let blow_up = std::fs::read_to_string(dir.join("simulator.log"))
         .ok()
         .and_then(|s| {
