@@ -1,4 +1,4 @@
-//! Build script: the catalogue (every file under `params/`, `scenarios/` and `campaigns/`) built into the
+//! Build script: the catalogue (every file under `params/`, `scenarios/`, `campaigns/` and `worlds/`) built into the
 //! binary, so that `marine-sitl launch bluerov2` works from any directory and from a binary
 //! installed with `cargo install --path .`; and the git description `run.json` records.
 
@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The folders whose files make up the catalogue (vehicle files, their tables, the autopilots'
-/// parameter files, scenarios).
-const CATALOGUE: &[&str] = &["params", "scenarios", "campaigns"];
+/// parameter files, scenarios, campaigns, worlds).
+const CATALOGUE: &[&str] = &["params", "scenarios", "campaigns", "worlds"];
 
 fn main() {
     let root = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("set by cargo"));

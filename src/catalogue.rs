@@ -1,5 +1,6 @@
 //! The catalogue built into the binary: every vehicle file, its tables, the autopilots'
-//! parameter files and the scenarios (`params/`, `scenarios/`; `build.rs` lists them), so that
+//! parameter files, the scenarios, campaigns and worlds (`params/`, `scenarios/`, `campaigns/`,
+//! `worlds/`; `build.rs` lists them), so that
 //! a bare name (`bluerov2`, `sea_state_3_boats`) works from any directory and from an
 //! installed binary.
 //!
@@ -109,6 +110,16 @@ pub fn vehicle(arg: &Path) -> PathBuf {
 /// A scenario argument as a path, as [`vehicle`] (`sea_state_3_boats` → `scenarios/…`).
 pub fn scenario(arg: &Path) -> PathBuf {
     resolve(arg, "scenarios/")
+}
+
+/// A world argument as a path, as [`vehicle`] (`ship_and_rov` → `worlds/…`).
+pub fn world(arg: &Path) -> PathBuf {
+    resolve(arg, "worlds/")
+}
+
+/// The catalogue's world names (`worlds/<name>.toml`), sorted.
+pub fn worlds() -> Vec<&'static str> {
+    names_in("worlds/")
 }
 
 fn resolve(arg: &Path, dir: &str) -> PathBuf {

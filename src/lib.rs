@@ -10,11 +10,13 @@ pub mod blow_up;
 pub mod campaign;
 pub mod catalogue;
 pub mod cli;
+pub mod commands;
 pub mod config;
 pub mod decimal;
 pub mod faults;
 #[doc(hidden)]
 pub mod fuzz_harness;
+pub mod hull;
 pub mod launch;
 pub mod link;
 pub mod math;
@@ -30,6 +32,7 @@ pub mod start;
 pub mod tether_run;
 pub mod vehicle;
 pub mod view;
+pub mod world;
 
 pub use sim::Simulation;
 pub use vehicle::Vehicle;

@@ -270,6 +270,15 @@ impl Vehicle {
         }
     }
 
+    /// A boat with no `[wind]` section: the wind cannot act on it, and a run with wind
+    /// refuses it rather than leave it in calm air.
+    pub fn is_surface_craft_without_wind_load(&self) -> bool {
+        self.marine().is_some_and(|b| {
+            b.wind_load.is_none()
+                && matches!(b.restoring, crate::physics::Restoring::Surface { .. })
+        })
+    }
+
     /// The marine body, if this is a marine craft.
     pub fn marine(&self) -> Option<&MarineBody> {
         match &self.dynamics {

@@ -18,6 +18,8 @@ pub enum CliError {
     },
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
+    #[error(transparent)]
+    World(#[from] crate::world::WorldError),
     /// `launch`: the autopilot or the run failed (already worded, with its last lines).
     #[error("{0}")]
     Launch(String),

@@ -21,6 +21,19 @@ pub struct SeaArgs {
     pub wind: Option<String>,
 }
 
+impl SeaArgs {
+    /// `--waves` and `--wind` over a sea.
+    pub(crate) fn apply(&self, sea: &mut crate::sea::SeaSpec) -> Result<(), CliError> {
+        if let Some(text) = &self.waves {
+            sea.waves = Some(crate::scenario::parse_waves_flag(text)?);
+        }
+        if let Some(text) = &self.wind {
+            sea.wind = Some(crate::scenario::parse_wind_flag(text)?);
+        }
+        Ok(())
+    }
+}
+
 /// Loads a vehicle: a file, or a catalogue name (`bluerov2`) when there is no such file.
 pub(crate) fn load_vehicle(arg: &std::path::Path) -> Result<crate::Vehicle, CliError> {
     crate::config::load_vehicle(&crate::catalogue::vehicle(arg)).map_err(|e| {
@@ -72,23 +85,12 @@ pub(crate) fn load_placed(
         // The flag is the whole current: a scenario's profile gives way to it.
         sea.current = None;
     }
-    if let Some(text) = &sea_args.waves {
-        sea.waves = Some(crate::scenario::parse_waves_flag(text)?);
-    }
-    if let Some(text) = &sea_args.wind {
-        sea.wind = Some(crate::scenario::parse_wind_flag(text)?);
-    }
-    if sea.wind.is_some() {
-        if let crate::vehicle::Dynamics::Marine(b) = &vehicle.dynamics {
-            if b.wind_load.is_none()
-                && matches!(b.restoring, crate::physics::Restoring::Surface { .. })
-            {
-                return Err(CliError::Usage(format!(
-                    "{}: a wind needs the craft's [wind] section (areas and coefficients)",
-                    path.display()
-                )));
-            }
-        }
+    sea_args.apply(&mut sea)?;
+    if sea.wind.is_some() && vehicle.is_surface_craft_without_wind_load() {
+        return Err(CliError::Usage(format!(
+            "{}: a wind needs the craft's [wind] section (areas and coefficients)",
+            path.display()
+        )));
     }
     let names: Vec<&str> = vehicle.actuators.iter().map(|a| a.name.as_str()).collect();
     let faults = ScenarioFaults {

@@ -10,6 +10,7 @@ mod pilot;
 mod run;
 mod setup;
 mod simulate;
+mod simulate_world;
 pub use check::report as check_report;
 pub use error::CliError;
 pub use load::SeaArgs;

@@ -1,6 +1,7 @@
 //! `marine-sitl simulate`: open loop, as fast as possible.
 
 use super::error::CliError;
+use crate::commands::{commands_at, parse_set, CommandWindow};
 use crate::output::TrajectoryWriter;
 use crate::sim::Simulation;
 use crate::stability::{recommended_dt, step_text};
@@ -13,8 +14,19 @@ use std::time::Instant;
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// The vehicle file (TOML).
-    pub vehicle: PathBuf,
+    /// The vehicle file (TOML), or a catalogue name.
+    #[arg(required_unless_present = "world")]
+    pub vehicle: Option<PathBuf>,
+    /// A world (worlds/*.toml, or a catalogue name) instead of one vehicle: its vehicles in
+    /// one sea, on one clock, hulls that meet in contact. --set NAME.ACTUATOR=VALUE[@T0:T1]
+    /// (NAME `*` for every vehicle) adds to a vehicle's commands; --out DIR writes a CSV per
+    /// vehicle and contacts.csv.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["vehicle", "start", "current", "force", "torque", "fault"])]
+    pub world: Option<PathBuf>,
+    /// With --world: the threads the vehicles are stepped on (default: one per core). The
+    /// trajectories are the same bit for bit whatever the number.
+    #[arg(long, requires = "world")]
+    pub threads: Option<usize>,
     /// Simulated time to run (s).
     #[arg(long)]
     pub duration: f64,
@@ -64,60 +76,6 @@ pub struct SimulateArgs {
     pub record: Option<PathBuf>,
 }
 
-/// One `--set`: an actuator's command over a time window.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CommandWindow {
-    pub actuator: usize,
-    pub value: f64,
-    pub from_s: f64,
-    pub to_s: f64,
-}
-
-/// Parses `NAME=VALUE[@T0:T1]` against the vehicle's actuator names.
-pub fn parse_set(text: &str, names: &[&str]) -> Result<CommandWindow, CliError> {
-    let bad = |why: &str| {
-        CliError::Usage(format!(
-            "--set {text}: {why} (expected NAME=VALUE or NAME=VALUE@T0:T1)"
-        ))
-    };
-    let (name, rest) = text.split_once('=').ok_or_else(|| bad("no `=`"))?;
-    let actuator = names.iter().position(|n| *n == name).ok_or_else(|| {
-        CliError::Usage(format!(
-            "--set {text}: no actuator named `{name}`; this vehicle has: {}",
-            names.join(", ")
-        ))
-    })?;
-    let (value, window) = match rest.split_once('@') {
-        Some((v, w)) => (v, Some(w)),
-        None => (rest, None),
-    };
-    let value: f64 = value
-        .trim()
-        .parse()
-        .map_err(|_| bad("VALUE is not a number"))?;
-    if !value.is_finite() {
-        return Err(bad("VALUE must be finite"));
-    }
-    let (from_s, to_s) = match window {
-        None => (f64::NEG_INFINITY, f64::INFINITY),
-        Some(w) => {
-            let (a, b) = w.split_once(':').ok_or_else(|| bad("window needs T0:T1"))?;
-            let a: f64 = a.trim().parse().map_err(|_| bad("T0 is not a number"))?;
-            let b: f64 = b.trim().parse().map_err(|_| bad("T1 is not a number"))?;
-            if a.is_nan() || b.is_nan() || a > b {
-                return Err(bad("T0 must not be after T1"));
-            }
-            (a, b)
-        }
-    };
-    Ok(CommandWindow {
-        actuator,
-        value,
-        from_s,
-        to_s,
-    })
-}
-
 fn parse_triple(text: &str, flag: &str) -> Result<[f64; 3], CliError> {
     let parts: Vec<&str> = text.split(',').collect();
     let bad = || CliError::Usage(format!("{flag} {text}: expected three numbers X,Y,Z"));
@@ -132,18 +90,6 @@ fn parse_triple(text: &str, flag: &str) -> Result<[f64; 3], CliError> {
         }
     }
     Ok(out)
-}
-
-/// Commands at time `t` from the windows (later `--set`s win where windows overlap).
-pub fn commands_at(windows: &[CommandWindow], n_actuators: usize, t: f64, out: &mut [f64]) {
-    for o in out.iter_mut().take(n_actuators) {
-        *o = 0.0;
-    }
-    for w in windows {
-        if t >= w.from_s && t < w.to_s {
-            out[w.actuator] = w.value;
-        }
-    }
 }
 
 /// The step `simulate` takes, and the line that says so on stderr.
@@ -180,13 +126,7 @@ pub fn choose_step(
     };
     let dt_us = match divide_us {
         None => recommended,
-        Some(every_us) => {
-            let mut k = every_us.div_ceil(recommended).max(1);
-            while !every_us.is_multiple_of(k) {
-                k += 1;
-            }
-            every_us / k
-        }
+        Some(every_us) => divide_step(recommended, every_us),
     };
     let note = if dt_us == recommended {
         format!(
@@ -204,27 +144,19 @@ pub fn choose_step(
     ChosenStep { dt_us, note }
 }
 
-/// The first whole µs at or after `t_s` as the command windows compare it (`t_us / 1e6 >=
-/// t_s`, see `run`'s loop): where a window's edge is.
-fn first_us_at_or_after(t_s: f64) -> u64 {
-    let mut us = (t_s * 1e6).ceil().max(0.0) as u64;
-    while us > 0 && (us - 1) as f64 / 1e6 >= t_s {
-        us -= 1;
+/// The longest whole-µs step not above `recommended_us` that divides `every_us`.
+pub fn divide_step(recommended_us: u64, every_us: u64) -> u64 {
+    let mut k = every_us.div_ceil(recommended_us.max(1)).max(1);
+    while !every_us.is_multiple_of(k) {
+        k += 1;
     }
-    while (us as f64 / 1e6) < t_s {
-        us += 1;
-    }
-    us
+    every_us / k
 }
 
 /// The times (µs, sorted, each once) at which a command window or a fault starts or ends:
 /// steps end there, so that each takes effect when it was given, whatever the step.
 fn event_times(windows: &[CommandWindow], faults: &crate::faults::FaultPlan) -> Vec<u64> {
-    let mut times: Vec<u64> = windows
-        .iter()
-        .flat_map(|w| [w.from_s, w.to_s])
-        .filter(|t| t.is_finite() && *t > 0.0 && *t < 1e12)
-        .map(first_us_at_or_after)
+    let mut times: Vec<u64> = crate::commands::window_edges(windows)
         .chain(
             faults
                 .faults()
@@ -258,8 +190,14 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
+    if let Some(world) = &args.world {
+        return super::simulate_world::run(&args, world);
+    }
+    let Some(vehicle_arg) = &args.vehicle else {
+        return Err(CliError::Usage("a vehicle file or --world".into()));
+    };
     let (vehicle, sea, scenario_faults) = super::load::load_placed(
-        &args.vehicle,
+        vehicle_arg,
         args.start.as_deref(),
         args.current.as_deref(),
         &args.sea,
@@ -268,7 +206,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     let windows = args
         .set
         .iter()
-        .map(|s| parse_set(s, &names))
+        .map(|s| parse_set(s, &names).map_err(|e| CliError::Usage(format!("--set {e}"))))
         .collect::<Result<Vec<_>, _>>()?;
     let mut wrench = Vector6::zeros();
     if let Some(f) = &args.force {
