@@ -88,6 +88,8 @@ struct Component {
     /// Finite depth: k·h and 1/sinh(k·h); deep water when `deep`.
     kh: f64,
     inv_sinh_kh: f64,
+    /// cosh(kh)/sinh(kh): the horizontal motion's growth at the surface, where boats meet it.
+    surface_coth_kh: f64,
     deep: bool,
 }
 
@@ -154,6 +156,7 @@ impl Seaway {
                 phase,
                 kh,
                 inv_sinh_kh: if deep { 0.0 } else { 1.0 / kh.sinh() },
+                surface_coth_kh: if deep { 1.0 } else { 1.0 / kh.tanh() },
                 deep,
             }
         };
@@ -197,11 +200,29 @@ impl Seaway {
     /// Elevation and slope at (north, east) and time t.
     pub fn surface(&self, north: f64, east: f64, t: f64) -> Surface {
         let mut s = Surface::default();
-        for c in &self.components {
-            let (sin, cos) = c.phase_at(north, east, t).sin_cos();
-            s += c.surface_at(sin, cos);
-        }
+        self.each_phase(north, east, t, |c, sin, cos| s += c.surface_at(sin, cos));
         s
+    }
+
+    /// `each(component, sin θ, cos θ)` for every component in order, θ its phase at (north,
+    /// east) and t; the sines and cosines four at a time ([`sin_cos4`]).
+    fn each_phase(
+        &self,
+        north: f64,
+        east: f64,
+        t: f64,
+        mut each: impl FnMut(&Component, f64, f64),
+    ) {
+        for chunk in self.components.chunks(4) {
+            let mut theta = [0.0; 4];
+            for (th, c) in theta.iter_mut().zip(chunk) {
+                *th = c.phase_at(north, east, t);
+            }
+            let (sin, cos) = sin_cos4(theta);
+            for (i, c) in chunk.iter().enumerate() {
+                each(c, sin[i], cos[i]);
+            }
+        }
     }
 
     /// [`Self::surface`] above a point and [`Self::water`] at it, in one pass: both have the
@@ -210,11 +231,10 @@ impl Seaway {
         let d = p.z.max(0.0);
         let mut s = Surface::default();
         let mut m = WaterMotion::default();
-        for c in &self.components {
-            let (sin, cos) = c.phase_at(p.x, p.y, t).sin_cos();
+        self.each_phase(p.x, p.y, t, |c, sin, cos| {
             s += c.surface_at(sin, cos);
             m += c.motion_at(d, sin, cos);
-        }
+        });
         (s, m)
     }
 
@@ -236,18 +256,27 @@ impl Seaway {
         let (c, s) = heading;
         let mut z = WaterplaneElevations::default();
         let mut m = WaterMotion::default();
-        for w in &self.components {
-            let (sin, cos) = w.phase_at(north, east, t).sin_cos();
-            let (sin_a, cos_a) = ((w.kx * c + w.ky * s) * half_length).sin_cos();
-            let (sin_b, cos_b) = ((-w.kx * s + w.ky * c) * half_beam).sin_cos();
-            let a = w.amplitude;
-            z.centre += a * cos;
-            // Bow θ − δ_a, stern θ + δ_a; starboard θ − δ_b, port θ + δ_b.
-            z.bow += a * (cos * cos_a + sin * sin_a);
-            z.stern += a * (cos * cos_a - sin * sin_a);
-            z.starboard += a * (cos * cos_b + sin * sin_b);
-            z.port += a * (cos * cos_b - sin * sin_b);
-            m += w.motion_at(0.0, sin, cos);
+        for chunk in self.components.chunks(4) {
+            let (mut theta, mut along, mut across) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+            for (i, w) in chunk.iter().enumerate() {
+                theta[i] = w.phase_at(north, east, t);
+                along[i] = (w.kx * c + w.ky * s) * half_length;
+                across[i] = (-w.kx * s + w.ky * c) * half_beam;
+            }
+            let (sin, cos) = sin_cos4(theta);
+            let (sin_a, cos_a) = sin_cos4(along);
+            let (sin_b, cos_b) = sin_cos4(across);
+            for (i, w) in chunk.iter().enumerate() {
+                let (sin, cos) = (sin[i], cos[i]);
+                let a = w.amplitude;
+                z.centre += a * cos;
+                // Bow θ − δ_a, stern θ + δ_a; starboard θ − δ_b, port θ + δ_b.
+                z.bow += a * (cos * cos_a[i] + sin * sin_a[i]);
+                z.stern += a * (cos * cos_a[i] - sin * sin_a[i]);
+                z.starboard += a * (cos * cos_b[i] + sin * sin_b[i]);
+                z.port += a * (cos * cos_b[i] - sin * sin_b[i]);
+                m += w.motion_at(0.0, sin, cos);
+            }
         }
         (z, m)
     }
@@ -258,12 +287,18 @@ impl Seaway {
     pub fn water(&self, p: &Vector3<f64>, t: f64) -> WaterMotion {
         let d = p.z.max(0.0);
         let mut m = WaterMotion::default();
-        for c in &self.components {
-            let (sin, cos) = c.phase_at(p.x, p.y, t).sin_cos();
-            m += c.motion_at(d, sin, cos);
-        }
+        self.each_phase(p.x, p.y, t, |c, sin, cos| m += c.motion_at(d, sin, cos));
         m
     }
+}
+
+/// The sines and cosines of four angles at once: wide's `f64x4::sin_cos` (Agner Fog's
+/// vector class library: Cody–Waite reduction in three parts and minimax polynomials, within
+/// an ulp or two of libm's `sincos` for the phases a run meets), a quarter of libm's cost.
+/// Libm's `sincos` was two thirds of a boat's step in waves of 100 components.
+fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    let (s, c) = wide::f64x4::from(x).sin_cos();
+    (s.to_array(), c.to_array())
 }
 
 /// The five elevations of [`Seaway::waterplane`] (m, up).
@@ -300,6 +335,9 @@ impl Component {
             // At the surface (where a boat's hull meets the water) e^0: skip the exp.
             let e = if d == 0.0 { 1.0 } else { (-c.k * d).exp() };
             (e, e)
+        } else if d == 0.0 {
+            // At the surface: coth(kh) and 1, kept from the start.
+            (c.surface_coth_kh, 1.0)
         } else {
             let arg = (c.kh - c.k * d).max(0.0);
             (arg.cosh() * c.inv_sinh_kh, arg.sinh() * c.inv_sinh_kh)
@@ -350,6 +388,27 @@ fn spread_sample(rng: &mut Pcg64Mcg, s: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vector_sines_and_cosines_are_libms_to_an_ulp_or_two() {
+        // Phases as a run meets them: ω·t − k·x + ε up to an hour of a 2.4 rad/s wave, and a
+        // kilometre away.
+        let mut rng = Pcg64Mcg::seed_from_u64(5);
+        let mut worst: f64 = 0.0;
+        for _ in 0..100_000 {
+            let x: [f64; 4] = std::array::from_fn(|_| (rng.random::<f64>() - 0.5) * 2e4);
+            let (s, c) = sin_cos4(x);
+            for i in 0..4 {
+                let (ls, lc) = x[i].sin_cos();
+                worst = worst.max((s[i] - ls).abs()).max((c[i] - lc).abs());
+            }
+        }
+        assert!(worst <= 2.0 * f64::EPSILON, "worst difference {worst:e}");
+        eprintln!(
+            "worst difference from libm {worst:e} ({:.2} ε)",
+            worst / f64::EPSILON
+        );
+    }
 
     #[test]
     fn the_dispersion_relation_holds_in_deep_and_shallow_water() {
