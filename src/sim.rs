@@ -147,7 +147,7 @@ impl Simulation {
             surface_craft,
             waterplane,
         ));
-        self.update_sea(self.time_us, 0.0);
+        self.update_sea(self.time_us);
         // The tether at rest again, in the current along its length.
         if let Some(t) = self.tether.as_mut() {
             t.settle_in(self.sea.as_ref(), &self.vehicle, &self.state.body);
@@ -167,7 +167,7 @@ impl Simulation {
         self.last_step_from_us = None;
         if let Some(sea) = self.sea.as_mut() {
             sea.reset();
-            self.update_sea(0, 0.0);
+            self.update_sea(0);
         }
         self.commands = [0.0; MAX_ACTUATORS];
         self.charge_used_ah = 0.0;
@@ -277,12 +277,12 @@ impl Simulation {
     /// The sea at the vehicle at `t_us` into the environment the physics reads; the step's
     /// forces then see it frozen over the step (its fastest waves change by 0.1 % in a 1 ms
     /// step).
-    fn update_sea(&mut self, t_us: u64, dt: f64) {
+    fn update_sea(&mut self, t_us: u64) {
         let Some(sea) = self.sea.as_mut() else {
             return;
         };
         let b = &self.state.body;
-        let local = sea.local(&b.position_ned, b.euler().yaw, t_us, dt);
+        let local = sea.local(&b.position_ned, b.euler().yaw, t_us);
         let env = &mut self.vehicle.environment;
         env.current_ned = local.water_velocity;
         env.water_acceleration_ned = local.water_acceleration;
@@ -294,7 +294,7 @@ impl Simulation {
 
     /// One RK4 step from `t_us`; false (and the state kept) if it blew up.
     fn integrate(&mut self, t_us: u64, h: f64) -> bool {
-        self.update_sea(t_us, h);
+        self.update_sea(t_us);
         let drive = self.settle_instant_actuators();
         let (vehicle, external) = (&self.vehicle, &self.external_wrench);
         vehicle.step_thrust_into(&drive, &mut self.thrust);

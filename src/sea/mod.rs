@@ -4,7 +4,8 @@
 //! physics (src/physics/marine.rs) turns that into forces.
 //!
 //! Waves are deterministic in space and time; wind gusts and the current's slow variation are
-//! seeded Gauss–Markov processes stepped once per physics step. The wave kinematics at the
+//! seeded Gauss–Markov processes on a fixed tick of the clock (`processes::SlowSea`): so they
+//! too are the same at a time for every vehicle in the same sea, whatever its step. The wave kinematics at the
 //! vehicle are sampled every 20 ms of simulated time and interpolated linearly in between: the
 //! error is (ω·Δt)²/8, 0.1 % for a 4 s wave's highest components (3·ω_p), and it keeps a
 //! 100-component sea cheap at 1 kHz.
@@ -14,14 +15,12 @@ pub mod waves;
 
 use crate::physics::Environment;
 use nalgebra::Vector3;
-use processes::GaussMarkov;
+use processes::{SlowSea, SlowValues};
 
 /// A horizontal velocity of `speed` toward `deg` (0 north, 90 east).
 fn toward(speed: f64, deg: f64) -> Vector3<f64> {
     Environment::current_toward(speed, deg)
 }
-use rand::SeedableRng;
-use rand_pcg::Pcg64Mcg;
 use waves::{Seaway, SeawaySpec, Surface, WaterMotion};
 
 /// How often the wave kinematics at the vehicle are evaluated (µs).
@@ -191,11 +190,9 @@ pub struct Sea {
     /// Whether the craft rides the surface (the surface is sampled at its waterline) or is
     /// submerged (the water's motion at its origin).
     surface_craft: bool,
-    rng: Pcg64Mcg,
-    current_speed: GaussMarkov,
-    current_direction: GaussMarkov,
-    gust: GaussMarkov,
-    wind_direction: GaussMarkov,
+    slow: SlowSea,
+    /// The slow processes' values at the last time asked for.
+    now: SlowValues,
     samples: Option<(WaveSample, WaveSample)>,
     last_t_us: u64,
 }
@@ -227,7 +224,8 @@ impl Sea {
                 (v.speed_sigma_m_s, v.direction_sigma_deg, v.time_constant_s)
             });
         Self {
-            rng: Pcg64Mcg::seed_from_u64(spec.seed),
+            slow: SlowSea::new(spec.seed, (gs, gt), (gd, gt), (cs, ct), (cd, ct)),
+            now: SlowValues::default(),
             spec,
             seaway,
             base_current: environment.current_ned,
@@ -235,10 +233,6 @@ impl Sea {
             gravity,
             waterplane,
             surface_craft,
-            current_speed: GaussMarkov::new(cs, ct),
-            current_direction: GaussMarkov::new(cd, ct),
-            gust: GaussMarkov::new(gs, gt),
-            wind_direction: GaussMarkov::new(gd, gt),
             samples: None,
             last_t_us: 0,
         }
@@ -260,15 +254,16 @@ impl Sea {
         );
     }
 
-    /// The sea at the vehicle (origin `position`, heading `yaw`) at `t_us`, after stepping its
-    /// random processes by `dt` (s). Call once per physics step, in time order.
-    pub fn local(&mut self, position: &Vector3<f64>, yaw: f64, t_us: u64, dt: f64) -> LocalSea {
+    /// The sea at the vehicle (origin `position`, heading `yaw`) at `t_us`. Call once per
+    /// physics step, in time order (an earlier time starts the sea again).
+    pub fn local(&mut self, position: &Vector3<f64>, yaw: f64, t_us: u64) -> LocalSea {
         if t_us < self.last_t_us {
             self.reset();
         }
         self.last_t_us = t_us;
-        let current = self.current_at(position.z, dt);
-        let wind = self.wind_now(dt);
+        self.now = self.slow.at(t_us);
+        let current = self.current_at_depth(position.z);
+        let wind = self.wind_now();
         let mut waves = self.waves_at(position, yaw, t_us);
         // The waves build up over their first two peak periods, so that a vehicle placed at
         // rest (and an autopilot booting on it) is not struck by a sea already in motion: an
@@ -299,22 +294,13 @@ impl Sea {
         x * x * (3.0 - 2.0 * x)
     }
 
-    fn current_at(&mut self, depth: f64, dt: f64) -> Vector3<f64> {
-        if self.spec.current.is_none() {
-            return self.base_current;
-        }
-        self.current_speed.step(dt, &mut self.rng);
-        self.current_direction.step(dt, &mut self.rng);
-        self.current_at_depth(depth)
-    }
-
     /// The current at `depth` (m) now, its slow variation where the last step left it: what a
     /// tether meets along its length.
     pub fn current_at_depth(&self, depth: f64) -> Vector3<f64> {
         let Some(c) = &self.spec.current else {
             return self.base_current;
         };
-        let (dv, dd) = (self.current_speed.value, self.current_direction.value);
+        let (dv, dd) = (self.now.current_speed, self.now.current_turn);
         let d = depth.max(0.0);
         let base = match &c.profile {
             CurrentProfile::Uniform => toward(c.speed_m_s, c.toward_deg),
@@ -335,14 +321,12 @@ impl Sea {
         toward((speed + dv).max(0.0), direction)
     }
 
-    fn wind_now(&mut self, dt: f64) -> Vector3<f64> {
+    fn wind_now(&self) -> Vector3<f64> {
         let Some(w) = &self.spec.wind else {
             return Vector3::zeros();
         };
-        let (speed, from) = (w.speed_m_s, w.from_deg);
-        let gust = self.gust.step(dt, &mut self.rng);
-        let turn = self.wind_direction.step(dt, &mut self.rng);
-        toward((speed + gust).max(0.0), from + turn + 180.0)
+        let (gust, turn) = (self.now.gust, self.now.wind_turn);
+        toward((w.speed_m_s + gust).max(0.0), w.from_deg + turn + 180.0)
     }
 
     /// The wave surface above `p` and the water's orbital motion at `p` at `t_us`, built up
