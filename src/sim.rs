@@ -6,6 +6,7 @@ use crate::blow_up::{check_state, BlowUp};
 use crate::faults::FaultPlan;
 use crate::math::{quat_to_matrix, Euler};
 use crate::physics::integrator::{rk4_advance, rk4_stages, Integrable, Rk4Step};
+use crate::physics::BodyState;
 use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::tether_run::{TetherRun, WinchWindow};
 use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, StepThrust, Vehicle};
@@ -40,6 +41,19 @@ pub struct Kinematics {
     pub submerged_fraction: f64,
 }
 
+/// What a simulation shares a world with (`crate::world::shared`): one clock and contacts
+/// with other vehicles, each of which its own autopilot steps. Asked before each step (a
+/// frame's `advance`) for leave to take it — the world holds back a vehicle that is ahead of
+/// the others — and for the wrench the others put on it over the step; told after it where
+/// the vehicle is.
+pub trait Surroundings: Send + Sync + std::fmt::Debug {
+    /// Blocks until the step from `from_us` to `to_us` may be taken (or the world is
+    /// stopping); the contact wrench on the body over it (body axes, at CO).
+    fn before_step(&self, from_us: u64, to_us: u64, body: &BodyState) -> Vector6<f64>;
+    /// The vehicle after the step.
+    fn after_step(&self, time_us: u64, body: &BodyState);
+}
+
 #[derive(Debug, Clone)]
 pub struct Simulation {
     pub vehicle: Vehicle,
@@ -72,6 +86,10 @@ pub struct Simulation {
     /// The vehicle's tether, if it has one: its line, stepped with the vehicle
     /// (src/tether_run.rs).
     tether: Option<Box<TetherRun>>,
+    /// The world this vehicle shares with others, if any: it gates each step and gives the
+    /// contact wrench, held over the step.
+    surroundings: Option<std::sync::Arc<dyn Surroundings>>,
+    contact_wrench: Vector6<f64>,
 }
 
 impl Simulation {
@@ -99,10 +117,24 @@ impl Simulation {
             last_step_from_us: None,
             thrust: StepThrust::empty(),
             tether: None,
+            surroundings: None,
+            contact_wrench: Vector6::zeros(),
         };
         sim.tether = TetherRun::new(&sim.vehicle, &sim.state.body).map(Box::new);
         sim.settle_instant_actuators();
         sim
+    }
+
+    /// Joins a world (`crate::world::shared`): from now on every step waits for its leave and
+    /// feels its contacts, and a reset keeps the world's time.
+    pub fn join(&mut self, surroundings: std::sync::Arc<dyn Surroundings>) {
+        surroundings.after_step(self.time_us, &self.state.body);
+        self.surroundings = Some(surroundings);
+    }
+
+    /// The wrench of the other vehicles' hulls on this one over the last step (body axes).
+    pub fn contact_wrench(&self) -> &Vector6<f64> {
+        &self.contact_wrench
     }
 
     /// The vehicle's tether, if it has one.
@@ -120,9 +152,10 @@ impl Simulation {
     /// The wrench (body axes) of everything applied from outside at `s`: the constant
     /// external wrench and the tether's pull as it is now.
     fn outside_wrench(&self, s: &SimState) -> Vector6<f64> {
+        let outside = self.external_wrench + self.contact_wrench;
         match self.tether.as_deref() {
-            Some(t) => self.external_wrench + t.wrench(&t.end_force(), &s.body),
-            None => self.external_wrench,
+            Some(t) => outside + t.wrench(&t.end_force(), &s.body),
+            None => outside,
         }
     }
 
@@ -159,20 +192,25 @@ impl Simulation {
     }
 
     /// Back to the initial state at time 0, commands zero, the battery full, the faults'
-    /// timeline from its start, the sea from its start; a blow-up is forgotten.
+    /// timeline from its start, the sea from its start; a blow-up is forgotten. In a world
+    /// (see [`Simulation::join`]) the time goes on: the world has one clock, which one
+    /// vehicle's restarted autopilot does not turn back; the sea and the faults go on with it.
     pub fn reset(&mut self) {
         self.state = self.vehicle.initial_state();
-        self.time_us = 0;
         self.blow_up = None;
         self.last_step_from_us = None;
-        if let Some(sea) = self.sea.as_mut() {
-            sea.reset();
-            self.update_sea(0);
+        self.contact_wrench = Vector6::zeros();
+        if self.surroundings.is_none() {
+            self.time_us = 0;
+            if let Some(sea) = self.sea.as_mut() {
+                sea.reset();
+            }
+            self.faults.restart();
         }
+        self.update_sea(self.time_us);
         self.commands = [0.0; MAX_ACTUATORS];
         self.charge_used_ah = 0.0;
-        self.faults.restart();
-        self.update_faults(0);
+        self.update_faults(self.time_us);
         self.settle_instant_actuators();
         if let Some(t) = self.tether.as_mut() {
             t.reset(&self.state.body);
@@ -296,7 +334,8 @@ impl Simulation {
     fn integrate(&mut self, t_us: u64, h: f64) -> bool {
         self.update_sea(t_us);
         let drive = self.settle_instant_actuators();
-        let (vehicle, external) = (&self.vehicle, &self.external_wrench);
+        let external = &(self.external_wrench + self.contact_wrench);
+        let vehicle = &self.vehicle;
         vehicle.step_thrust_into(&drive, &mut self.thrust);
         let thrust = &self.thrust;
         // The tether's step first: its line sub-stepped with its end on the vehicle, which
@@ -383,13 +422,7 @@ impl Simulation {
 
     /// One physics step of `dt_us` (nothing once the simulation has blown up).
     pub fn step(&mut self) {
-        if self.blow_up.is_some() {
-            return;
-        }
-        if self.integrate(self.time_us, self.dt_us as f64 * 1e-6) {
-            self.time_us += self.dt_us;
-            self.update_faults(self.time_us);
-        }
+        self.advance(self.dt_us);
     }
 
     /// Advances by exactly `duration_us`, in equal sub-steps no longer than `dt_us`. Faults
@@ -402,16 +435,24 @@ impl Simulation {
         let n = duration_us.div_ceil(self.dt_us);
         let h = duration_us as f64 * 1e-6 / n as f64;
         let t0 = self.time_us;
+        if let Some(s) = &self.surroundings {
+            self.contact_wrench = s.before_step(t0, t0 + duration_us, &self.state.body);
+        }
         for i in 1..=n {
             let start = (u128::from(i - 1) * u128::from(duration_us) / u128::from(n)) as u64;
             if !self.integrate(t0 + start, h) {
                 self.time_us = t0 + start;
-                return;
+                break;
             }
             let elapsed = (u128::from(i) * u128::from(duration_us) / u128::from(n)) as u64;
             self.update_faults(t0 + elapsed);
+            if i == n {
+                self.time_us += duration_us;
+            }
         }
-        self.time_us += duration_us;
+        if let Some(s) = &self.surroundings {
+            s.after_step(self.time_us, &self.state.body);
+        }
     }
 
     /// The vehicle as sensors and logs see it now.

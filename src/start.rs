@@ -49,6 +49,17 @@ impl FromStr for Start {
     }
 }
 
+/// As `--start` takes it, exactly (Rust's shortest round-trip form of each number).
+impl std::fmt::Display for Start {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?},{:?},{:?}", self.north, self.east, self.down)?;
+        if let Some(y) = self.yaw_deg {
+            write!(f, ",{y:?}")?;
+        }
+        Ok(())
+    }
+}
+
 /// A vehicle file's `[initial]` pose as written: what is absent is found at rest.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FilePose {

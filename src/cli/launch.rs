@@ -23,7 +23,7 @@ use crate::launch::run_record::{
     SimulatorRecord, VehicleRecord,
 };
 use crate::link::peer_socket::{PeerAddr, PeerSocket};
-use clap::{Args, Parser};
+use clap::Args;
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::net::SocketAddr;
@@ -52,7 +52,18 @@ pub enum AutopilotChoice {
 pub struct LaunchArgs {
     /// The vehicle: a catalogue name (bluerov2, bluerov2_heavy, otter, asv_twin, …) or a
     /// vehicle file; a file on disk wins over the catalogue.
-    pub vehicle: PathBuf,
+    #[arg(required_unless_present = "world_file")]
+    pub vehicle: Option<PathBuf>,
+    /// A world (worlds/*.toml, or a catalogue name) instead of one vehicle: each of its
+    /// vehicles with a link gets its autopilot (its `link`: ardupilot:N, px4:N), all in one
+    /// run directory with a sub-directory each, on one clock in one sea. Flags given here
+    /// (--speedup, --ready-timeout, --exit-after, --gcs-out, --foxglove, …) go to every
+    /// vehicle.
+    #[arg(long = "world", value_name = "FILE", conflicts_with_all = ["vehicle", "instance", "start", "autopilot", "autopilot_bin", "link", "dvl", "current", "fault", "restart"])]
+    pub world_file: Option<PathBuf>,
+    /// `launch --world`: this vehicle's seat in the world; not a flag.
+    #[arg(skip)]
+    pub world: Option<crate::cli::world::LaunchSeat>,
     /// Which autopilot: `ardupilot` (the default where the vehicle file's [ardupilot] names a
     /// binary), `px4` (its [px4] airframe), or `none`.
     #[arg(long, value_enum)]
@@ -145,13 +156,6 @@ pub struct LaunchArgs {
     pub quiet: bool,
 }
 
-/// `run`'s command line, parsed as the user would type it.
-#[derive(Debug, Parser)]
-struct RunCommandLine {
-    #[command(flatten)]
-    run: RunArgs,
-}
-
 /// The autopilot, ready to start.
 struct AutopilotPlan {
     /// `ardusub`, `ardurover`, `px4`.
@@ -169,10 +173,11 @@ struct AutopilotPlan {
 }
 
 /// Which signal stopped us (0: none yet).
-struct Signals(Arc<AtomicUsize>);
+#[derive(Clone)]
+pub(crate) struct Signals(Arc<AtomicUsize>);
 
 impl Signals {
-    fn register() -> Result<Signals, CliError> {
+    pub(crate) fn register() -> Result<Signals, CliError> {
         let flag = Arc::new(AtomicUsize::new(0));
         for sig in [
             signal_hook::consts::SIGINT,
@@ -189,7 +194,7 @@ impl Signals {
         Ok(Signals(flag))
     }
 
-    fn received(&self) -> Option<&'static str> {
+    pub(crate) fn received(&self) -> Option<&'static str> {
         match self.0.load(Ordering::Relaxed) as i32 {
             0 => None,
             signal_hook::consts::SIGINT => Some("SIGINT"),
@@ -202,14 +207,27 @@ impl Signals {
 pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     // First, so that no way out leaves an autopilot behind.
     let signals = Signals::register()?;
+    launch_with(args, signals)
+}
+
+/// One vehicle's launch, under signals already registered (a world's vehicles share them).
+pub(crate) fn launch_with(args: LaunchArgs, signals: Signals) -> Result<(), CliError> {
     if !(args.speedup.is_finite() && args.speedup > 0.0) {
         return Err(CliError::Usage(format!(
             "--speedup {}: must be positive",
             args.speedup
         )));
     }
-    let vehicle_path = crate::catalogue::vehicle(&args.vehicle);
-    let vehicle = load_vehicle(&args.vehicle)?;
+    if args.world_file.is_some() {
+        return crate::cli::world::launch(args, signals);
+    }
+    let vehicle_arg = args.vehicle.clone().unwrap_or_default();
+    let vehicle_path = crate::catalogue::vehicle(&vehicle_arg);
+    let mut vehicle = load_vehicle(&vehicle_arg)?;
+    if let Some(w) = &args.world {
+        // Every autopilot of a world is told the same home.
+        vehicle.home = w.seat.home;
+    }
     let vehicle_text = crate::catalogue::read(&vehicle_path).map_err(|source| CliError::Io {
         path: vehicle_path.clone(),
         source,
@@ -573,6 +591,9 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     if args.quiet {
         sim_args.push("--quiet".into());
     }
+    if let Some(w) = &args.world {
+        sim_args.push(format!("--gcs-sysid={}", w.system_id));
+    }
 
     // The simulator: its link is open before the autopilot starts.
     let sim_line = format!(
@@ -583,9 +604,10 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
             .collect::<Vec<_>>()
             .join(" ")
     );
-    let parsed = RunCommandLine::try_parse_from(&sim_args)
+    let mut parsed = RunArgs::parse_line(&sim_args)
         .map_err(|e| CliError::Launch(format!("the simulator's options: {e}")))?;
-    let mut server = run::open(&parsed.run)?;
+    parsed.world = args.world.as_ref().map(|w| w.seat.clone());
+    let mut server = run::open(&parsed)?;
     // The key every endpoint has unless the scenario gives it its own: the autopilot's.
     let signing = server.signing().default.clone();
     if signing.is_some() && matches!(found, Found::Px4(..)) {
@@ -657,6 +679,10 @@ pub fn run(args: LaunchArgs) -> Result<(), CliError> {
     let title = match &plan {
         Some(p) => format!("{} on {}", vehicle.name, p.label),
         None => format!("{} with no autopilot", vehicle.name),
+    };
+    let title = match &args.world {
+        Some(w) => format!("{}: {title}", w.seat.name),
+        None => title,
     };
     let mut progress = Progress::new(args.quiet);
     progress.line(&format!(
@@ -753,6 +779,14 @@ impl Supervisor<'_> {
         let outcome = loop {
             if let Some(sig) = signals.received() {
                 break Outcome::Stopped(sig.to_string());
+            }
+            if let Some(w) = self
+                .args
+                .world
+                .as_ref()
+                .filter(|w| w.stop.load(Ordering::Relaxed))
+            {
+                break Outcome::Stopped(w.why_stopped());
             }
             if exit_after.is_some_and(|d| started.elapsed() >= d) {
                 break Outcome::Stopped(format!(

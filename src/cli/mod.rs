@@ -11,6 +11,7 @@ mod run;
 mod setup;
 mod simulate;
 mod simulate_world;
+mod world;
 pub use check::report as check_report;
 pub use error::CliError;
 pub use load::SeaArgs;

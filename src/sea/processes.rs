@@ -50,7 +50,13 @@ pub struct SlowSea {
 
 impl SlowSea {
     /// `(σ, τ)` of the gust's speed (m/s) and direction (deg), and of the current's.
-    pub fn new(seed: u64, gust: (f64, f64), wind_turn: (f64, f64), current_speed: (f64, f64), current_turn: (f64, f64)) -> Self {
+    pub fn new(
+        seed: u64,
+        gust: (f64, f64),
+        wind_turn: (f64, f64),
+        current_speed: (f64, f64),
+        current_turn: (f64, f64),
+    ) -> Self {
         let p = |(sigma, tau): (f64, f64)| GaussMarkov::new(sigma, tau);
         let mut sea = SlowSea {
             rng: Pcg64Mcg::seed_from_u64(seed),

@@ -41,6 +41,13 @@ pub struct VehicleEntry {
     /// Open-loop commands, `ACTUATOR=VALUE[@T0:T1]` as `simulate --set`.
     #[serde(default)]
     pub set: Vec<Spanned<String>>,
+    /// Its autopilot navigates on the vehicle's DVL and acoustic positioning (as `launch
+    /// --dvl`): ArduSub through the side channel to its SERIAL1, PX4 on ODOMETRY.
+    #[serde(default)]
+    pub dvl: bool,
+    /// Autopilot parameters at boot, `NAME=VALUE` (as `launch --param`).
+    #[serde(default)]
+    pub params: Vec<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -93,6 +100,8 @@ pub struct CraftSpec {
     pub start: Option<Start>,
     pub link: LinkChoice,
     pub set: Vec<String>,
+    pub dvl: bool,
+    pub params: Vec<String>,
 }
 
 /// A world file, validated.
@@ -222,6 +231,8 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
             start,
             link,
             set: v.set.iter().map(|s| s.get_ref().clone()).collect(),
+            dvl: v.dvl,
+            params: v.params.clone(),
         });
     }
     for (k, fl) in f.fleet.iter().enumerate() {
@@ -299,6 +310,8 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
                 }),
                 link: LinkChoice::None,
                 set: fl.set.iter().map(|s| s.get_ref().clone()).collect(),
+                dvl: false,
+                params: Vec::new(),
             });
         }
     }

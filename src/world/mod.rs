@@ -12,6 +12,7 @@
 
 pub mod contact;
 pub mod file;
+pub mod shared;
 
 use crate::config::ConfigError;
 use crate::sim::Simulation;
@@ -38,16 +39,22 @@ pub struct Craft {
     pub link: file::LinkChoice,
 }
 
+/// The mass a vehicle's contacts are made stiff for (kg): its own, or for a (kinematic)
+/// rover [`WHEELED_CONTACT_MASS_KG`].
+pub fn contact_mass(vehicle: &crate::Vehicle) -> f64 {
+    match &vehicle.dynamics {
+        crate::vehicle::Dynamics::Marine(b) => b.mass,
+        // A rover is kinematic: contact forces do not move it; this only sets the contact's
+        // stiffness for the vehicle it meets.
+        crate::vehicle::Dynamics::Wheeled(_) => WHEELED_CONTACT_MASS_KG,
+    }
+}
+
 impl Craft {
     fn body(&self) -> Body {
         let s = &self.sim.state.body;
         let k = self.sim.kinematics();
-        let mass = match &self.sim.vehicle.dynamics {
-            crate::vehicle::Dynamics::Marine(b) => b.mass,
-            // A rover is kinematic: contact forces do not move it; this only sets the
-            // contact's stiffness for the vehicle it meets.
-            crate::vehicle::Dynamics::Wheeled(_) => WHEELED_CONTACT_MASS_KG,
-        };
+        let mass = contact_mass(&self.sim.vehicle);
         Body {
             centre: s.position_ned,
             rotation: crate::math::quat_to_matrix(&s.attitude),

@@ -28,7 +28,7 @@ pub(super) fn open(args: &RunArgs) -> Result<JsonRun, CliError> {
     if sim.vehicle.ardupilot_channels.is_empty() {
         return Err(CliError::Usage(format!(
             "{}: has no [ardupilot] channel map, so ArduPilot's outputs would drive nothing",
-            args.vehicle.display()
+            args.vehicle().display()
         )));
     }
     let port = args
@@ -43,7 +43,7 @@ pub(super) fn open(args: &RunArgs) -> Result<JsonRun, CliError> {
         None => None,
         Some(text) => Some(Companion::open(
             text,
-            &args.vehicle,
+            args.vehicle(),
             &sim,
             (!args.no_noise).then_some(args.seed),
             &out.signing.side_channel,

@@ -6,8 +6,20 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// The vehicle file (TOML).
-    pub vehicle: PathBuf,
+    /// The vehicle file (TOML), or a catalogue name.
+    #[arg(required_unless_present = "world_file")]
+    pub vehicle: Option<PathBuf>,
+    /// A world (worlds/*.toml, or a catalogue name) instead of one vehicle: every vehicle of
+    /// it served on its own link (its `link`: ArduPilot instance N, PX4 instance N, a MAVLink
+    /// address), on one clock in one sea; open-loop ones follow the clock. Flags given here
+    /// (--speedup, --gcs, --no-noise, …) go to every vehicle; each gets its own instance's
+    /// ports and ground-station system id 250 + its index.
+    #[arg(long = "world", value_name = "FILE", conflicts_with_all = ["vehicle", "start", "port", "instance", "log", "tlog", "record", "foxglove"])]
+    pub world_file: Option<PathBuf>,
+    /// With --world: a directory for each vehicle's truth log (NAME.csv), telemetry log
+    /// (NAME.tlog) and the world's contacts (contacts.csv).
+    #[arg(long, value_name = "DIR", requires = "world_file")]
+    pub out: Option<PathBuf>,
     /// The autopilot link: `ardupilot` (JSON SITL backend on UDP 9002), or MAVLink HIL:
     /// `mavlink:tcpin:HOST:PORT` (PX4 SITL connects to 4560), `mavlink:udpin:HOST:PORT`,
     /// `mavlink:udpout:HOST:PORT`, `mavlink:serial:DEVICE:BAUD` (HITL).
@@ -108,7 +120,32 @@ pub struct RunArgs {
     /// Record what Foxglove is shown to this MCAP file (created or overwritten).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// `run --world`, `launch --world`: this vehicle's seat in a world it shares with others
+    /// (one clock, one sea, contacts); not a flag.
+    #[arg(skip)]
+    pub world: Option<crate::world::shared::Seat>,
 }
 
 /// Foxglove's own default port, for instance 0 (`--foxglove` without HOST:PORT).
 pub const FOXGLOVE_PORT: u16 = 8765;
+
+/// `run`'s command line, parsed as the user would type it.
+#[derive(Debug, clap::Parser)]
+struct RunCommandLine {
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+impl RunArgs {
+    /// `run`'s options from a command line (`["run", VEHICLE, "--flag", …]`): how `launch`
+    /// and the worlds make each vehicle's run, so that it is the run a user would type.
+    pub fn parse_line(line: &[String]) -> Result<RunArgs, clap::Error> {
+        use clap::Parser;
+        RunCommandLine::try_parse_from(line).map(|c| c.run)
+    }
+
+    /// The vehicle argument (empty with --world, which names its own).
+    pub fn vehicle(&self) -> &std::path::Path {
+        self.vehicle.as_deref().unwrap_or(std::path::Path::new(""))
+    }
+}

@@ -40,7 +40,7 @@ pub(super) fn open(args: &RunArgs) -> Result<HilRun, CliError> {
     }
     let (sim, mut out) = prepare(args)?;
     let sensors = SensorSuite::for_vehicle(&sim.vehicle, (!args.no_noise).then_some(args.seed))
-        .map_err(|e| CliError::Usage(format!("{}: {e}", args.vehicle.display())))?;
+        .map_err(|e| CliError::Usage(format!("{}: {e}", args.vehicle().display())))?;
     let utc_us = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_micros() as u64);

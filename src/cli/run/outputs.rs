@@ -96,6 +96,9 @@ impl RunOutputs {
             });
         }
         let mut status = StatusLine::new(args.quiet);
+        if let Some(seat) = &args.world {
+            status.in_world(&seat.name);
+        }
         if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
             status.event(&format!(
                 "Foxglove: ws://{addr} (Open connection → Foxglove WebSocket)"
@@ -231,12 +234,22 @@ impl RunOutputs {
 
 /// Loads the vehicle and prepares the simulation and outputs every link uses.
 pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliError> {
-    let (vehicle, sea, mut scenario_faults) = load_placed(
-        &args.vehicle,
+    let (mut vehicle, sea, mut scenario_faults) = load_placed(
+        args.vehicle(),
         args.start.as_deref(),
         args.current.as_deref(),
         &args.sea,
     )?;
+    if let Some(seat) = &args.world {
+        // One sea: the world's scenario's current, not each vehicle file's own.
+        if args.current.is_none() {
+            vehicle.environment.current_ned = nalgebra::Vector3::zeros();
+        }
+        if let Some(d) = seat.seafloor_depth_m {
+            vehicle.environment.seafloor_depth = d;
+        }
+        vehicle.home = seat.home;
+    }
     let signing = EndpointKeys::load(args, &std::mem::take(&mut scenario_faults.signing))?;
     let mavlink = args.link.starts_with("mavlink:");
     let plan = fault_plan(&args.fault, scenario_faults, &vehicle, args.seed, |f| {
@@ -252,6 +265,9 @@ pub(super) fn prepare(args: &RunArgs) -> Result<(Simulation, RunOutputs), CliErr
     let described = sea.describe();
     sim.set_sea(sea);
     let mut outputs = RunOutputs::new(args, &sim, signing)?;
+    if let Some(seat) = &args.world {
+        sim.join(seat.place.clone());
+    }
     if !calm {
         outputs.status.event(&format!("sea: {described}"));
     }

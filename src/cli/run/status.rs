@@ -23,6 +23,9 @@ pub struct StatusLine {
     shown: Option<Arc<AtomicBool>>,
     /// `launch`: every event line also goes here (the run directory's log).
     events: Option<File>,
+    /// In a world: its vehicle's name before every event line, and no status line of its own
+    /// (the world draws one for all).
+    prefix: Option<String>,
 }
 
 impl StatusLine {
@@ -43,7 +46,13 @@ impl StatusLine {
             faults_told: (0, 0),
             shown: None,
             events: None,
+            prefix: None,
         }
+    }
+
+    /// One vehicle of a world: its events said with its name, the status line the world's.
+    pub fn in_world(&mut self, name: &str) {
+        self.prefix = Some(format!("{name}: "));
     }
 
     /// Shares the terminal with `launch`: no status line until `shown` is set, and every
@@ -55,6 +64,7 @@ impl StatusLine {
 
     fn drawn(&self) -> bool {
         !self.quiet
+            && self.prefix.is_none()
             && self
                 .shown
                 .as_ref()
@@ -91,9 +101,17 @@ impl StatusLine {
                 let _ = writeln!(f, "{text}");
             }
         }
-        if self.quiet {
+        if self.quiet || (self.prefix.is_some() && text.is_empty()) {
             return;
         }
+        let named;
+        let text = match &self.prefix {
+            Some(p) => {
+                named = format!("{p}{text}");
+                named.as_str()
+            }
+            None => text,
+        };
         let mut err = std::io::stderr().lock();
         if self.tty {
             let _ = write!(err, "\r\x1b[K");
