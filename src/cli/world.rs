@@ -54,7 +54,16 @@ impl WorldPlan {
         let spec = read_world(arg)?;
         let mut vehicles = Vec::with_capacity(spec.crafts.len());
         for c in &spec.crafts {
-            vehicles.push(super::load::load_vehicle(&c.file)?);
+            let v = super::load::load_vehicle(&c.file)?;
+            if c.acoustic_topside.is_some() && v.sensors.acoustic.is_none() {
+                return Err(CliError::Usage(format!(
+                    "{}: {}: acoustic_topside, but {} has no [sensors.acoustic]",
+                    spec.path.display(),
+                    c.name,
+                    c.file.display()
+                )));
+            }
+            vehicles.push(v);
         }
         let entrants = spec
             .crafts
@@ -88,6 +97,18 @@ impl WorldPlan {
             place: self.world.place(i),
             seafloor_depth_m: self.spec.seafloor_depth_m,
             home: self.home,
+            acoustic_topside: self.spec.crafts[i].acoustic_topside.as_ref().map(|(on, t)| {
+                crate::sensors::MovingTopside {
+                    vehicle: self.spec.crafts[*on].name.clone(),
+                    lever_arm_m: t.lever_arm_m.into(),
+                    gnss_noise_m: t.gnss_noise_m,
+                    heading_noise_deg: t.heading_noise_deg,
+                    attitude_noise_deg: t.attitude_noise_deg,
+                    motion_lag_s: t.motion_lag_s,
+                    bearing_noise_deg: t.bearing_noise_deg,
+                    source: self.world.topside(*on),
+                }
+            }),
         }
     }
 

@@ -9,7 +9,9 @@ mod every;
 mod magnetic;
 mod noise;
 
-pub use acoustic::{AcousticFix, AcousticOutcome, AcousticPositioning};
+pub use acoustic::{
+    AcousticFix, AcousticOutcome, AcousticPositioning, MovingTopside, TopsidePose, TopsideSource,
+};
 pub use dvl::{Dvl, DvlPing, DvlReport, NoLock};
 pub use every::Every;
 pub use magnetic::{today_utc, MagneticModel};

@@ -48,6 +48,55 @@ pub struct VehicleEntry {
     /// Autopilot parameters at boot, `NAME=VALUE` (as `launch --param`).
     #[serde(default)]
     pub params: Vec<String>,
+    /// The vehicle's acoustic positioning (`[sensors.acoustic]`) from an array on another
+    /// vehicle of the world, instead of its file's fixed topside.
+    pub acoustic_topside: Option<Spanned<TopsideEntry>>,
+}
+
+/// An acoustic array on a vehicle: where on it, and how well that vehicle knows its pose.
+/// The defaults are a survey boat's with an RTK-less GNSS and a MEMS motion sensor.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopsideEntry {
+    /// The vehicle carrying the array (a name of this world).
+    pub vehicle: String,
+    /// The array on it (m, FRD from its CO): a pole over the side, below the hull.
+    #[serde(default = "d_lever")]
+    pub lever_arm_m: [f64; 3],
+    /// Its GNSS's horizontal error, 1σ per axis (m).
+    #[serde(default = "d_gnss")]
+    pub gnss_noise_m: f64,
+    /// Its heading's error, 1σ (deg).
+    #[serde(default = "d_heading")]
+    pub heading_noise_deg: f64,
+    /// Its roll's and pitch's error, 1σ (deg).
+    #[serde(default = "d_attitude")]
+    pub attitude_noise_deg: f64,
+    /// How late its motion sensor's attitude is (s).
+    #[serde(default = "d_lag")]
+    pub motion_lag_s: f64,
+    /// The acoustic bearing's error, 1σ (deg): about 1 % of the range.
+    #[serde(default = "d_bearing")]
+    pub bearing_noise_deg: f64,
+}
+
+fn d_lever() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+fn d_gnss() -> f64 {
+    0.5
+}
+fn d_heading() -> f64 {
+    0.5
+}
+fn d_attitude() -> f64 {
+    0.2
+}
+fn d_lag() -> f64 {
+    0.05
+}
+fn d_bearing() -> f64 {
+    0.5
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -102,6 +151,8 @@ pub struct CraftSpec {
     pub set: Vec<String>,
     pub dvl: bool,
     pub params: Vec<String>,
+    /// Its acoustic array on another vehicle (that vehicle's index).
+    pub acoustic_topside: Option<(usize, TopsideEntry)>,
 }
 
 /// A world file, validated.
@@ -233,6 +284,7 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
             set: v.set.iter().map(|s| s.get_ref().clone()).collect(),
             dvl: v.dvl,
             params: v.params.clone(),
+            acoustic_topside: None,
         });
     }
     for (k, fl) in f.fleet.iter().enumerate() {
@@ -312,6 +364,7 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
                 set: fl.set.iter().map(|s| s.get_ref().clone()).collect(),
                 dvl: false,
                 params: Vec::new(),
+                acoustic_topside: None,
             });
         }
     }

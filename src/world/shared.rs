@@ -122,6 +122,28 @@ pub struct Seat {
     /// The world's home (its first vehicle's), over the vehicle file's: positions are NED
     /// from one origin, and every autopilot is told the same.
     pub home: crate::math::geodesy::GeoPoint,
+    /// Its acoustic positioning's array on another vehicle of the world, if so.
+    pub acoustic_topside: Option<crate::sensors::MovingTopside>,
+}
+
+/// A vehicle of the world as a moving topside: its latest pose (at most a frame from the
+/// time of the vehicle asking).
+#[derive(Debug)]
+struct TopsideOf {
+    world: Arc<SharedWorld>,
+    index: usize,
+}
+
+impl crate::sensors::TopsideSource for TopsideOf {
+    fn pose(&self) -> Option<crate::sensors::TopsidePose> {
+        let s = self.world.lock();
+        let m = &s.members[self.index];
+        m.placed.then_some(crate::sensors::TopsidePose {
+            position_ned: m.body.position_ned,
+            attitude: nalgebra::UnitQuaternion::new_normalize(m.body.attitude),
+            rates_body: m.body.rates_body,
+        })
+    }
 }
 
 /// One vehicle as the world's status line shows it.
@@ -170,6 +192,14 @@ impl SharedWorld {
     /// Vehicle `index`'s place (the order of the entrants).
     pub fn place(self: &Arc<Self>, index: usize) -> Arc<Place> {
         Arc::new(Place {
+            world: self.clone(),
+            index,
+        })
+    }
+
+    /// Vehicle `index` as a topside for another's acoustic positioning.
+    pub fn topside(self: &Arc<Self>, index: usize) -> Arc<dyn crate::sensors::TopsideSource> {
+        Arc::new(TopsideOf {
             world: self.clone(),
             index,
         })

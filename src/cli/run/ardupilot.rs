@@ -47,6 +47,7 @@ pub(super) fn open(args: &RunArgs) -> Result<JsonRun, CliError> {
             &sim,
             (!args.no_noise).then_some(args.seed),
             &out.signing.side_channel,
+            args.world.as_ref().and_then(|w| w.acoustic_topside.clone()),
         )?),
     };
     let server = ArduPilotServer::bind(&addr).map_err(io_err)?;

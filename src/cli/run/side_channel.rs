@@ -30,11 +30,15 @@ impl Companion {
         sim: &Simulation,
         seed: Option<u64>,
         key: &Option<EndpointKey>,
+        topside: Option<crate::sensors::MovingTopside>,
     ) -> Result<Self, CliError> {
         let usage = |e: String| CliError::Usage(format!("--ardupilot-mavlink {e}"));
         let addr = PeerAddr::parse(text).map_err(usage)?;
         let file = |e: String| CliError::Usage(format!("{}: {e}", vehicle_path.display()));
-        let sensors = SensorSuite::for_vehicle(&sim.vehicle, seed).map_err(file)?;
+        let mut sensors = SensorSuite::for_vehicle(&sim.vehicle, seed).map_err(file)?;
+        if let (Some(a), Some(t)) = (sensors.acoustic.as_mut(), topside) {
+            a.mount_on(t);
+        }
         let utc_us = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_micros() as u64);
