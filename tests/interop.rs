@@ -14,13 +14,16 @@
 //! Needs `ARDUPILOT_DIR` (an ArduPilot tree with `build/sitl/bin/ardusub` and `ardurover`) and
 //! `PX4_BUILD_DIR` (`…/build/px4_sitl_default`); without them a case says why and
 //! passes without running. `tools/interop.sh` runs the whole matrix and prints its table.
-//! Loopback only; each case has its own instance number, so its own ports.
+//! Loopback only; each case has its own instance number, so its own ports. The fleets (worlds
+//! of several autopilots, `launch --world`) are in `interop/fleet.rs`.
 
 mod common;
 use common::*;
 use marine_sitl::pilot::{self, Flavour, Flight, Phase, Waypoint};
 #[path = "common/docs.rs"]
 mod docs_runner;
+#[path = "interop/fleet.rs"]
+mod fleet;
 use marine_sitl::math::{GeoPoint, LocalFrame};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};

@@ -97,18 +97,20 @@ impl WorldPlan {
             place: self.world.place(i),
             seafloor_depth_m: self.spec.seafloor_depth_m,
             home: self.home,
-            acoustic_topside: self.spec.crafts[i].acoustic_topside.as_ref().map(|(on, t)| {
-                crate::sensors::MovingTopside {
+            acoustic_topside: self.spec.crafts[i]
+                .acoustic_topside
+                .as_ref()
+                .map(|(on, t)| crate::sensors::MovingTopside {
                     vehicle: self.spec.crafts[*on].name.clone(),
                     lever_arm_m: t.lever_arm_m.into(),
                     gnss_noise_m: t.gnss_noise_m,
+                    gnss_correlation_s: t.gnss_correlation_s,
                     heading_noise_deg: t.heading_noise_deg,
                     attitude_noise_deg: t.attitude_noise_deg,
                     motion_lag_s: t.motion_lag_s,
                     bearing_noise_deg: t.bearing_noise_deg,
                     source: self.world.topside(*on),
-                }
-            }),
+                }),
         }
     }
 

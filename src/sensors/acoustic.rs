@@ -40,8 +40,10 @@ pub struct MovingTopside {
     pub vehicle: String,
     /// The array (m, FRD from the topside's CO).
     pub lever_arm_m: Vector3<f64>,
-    /// Its GNSS's horizontal error, 1σ per axis (m), per fix.
+    /// Its GNSS's horizontal error, 1σ per axis (m): not white but wandering over
+    /// `gnss_correlation_s`, as a receiver's error does (multipath, the atmosphere).
     pub gnss_noise_m: f64,
+    pub gnss_correlation_s: f64,
     /// Its heading's error, 1σ (deg), per fix.
     pub heading_noise_deg: f64,
     /// Its roll's and pitch's error, 1σ (deg), per fix.
@@ -82,6 +84,9 @@ pub struct AcousticPositioning {
     topside: Vector3<f64>,
     /// In a world: the array on another vehicle (else fixed at `topside`).
     moving: Option<MovingTopside>,
+    /// That vehicle's GNSS error now (m, north and east), and when it was drawn (µs).
+    gnss_error: (f64, f64),
+    gnss_error_us: Option<u64>,
     locator: Vector3<f64>,
     latency_us: u64,
     every: Every,
@@ -101,6 +106,8 @@ impl AcousticPositioning {
         Self {
             topside: Vector3::from(config.topside_ned_m),
             moving: None,
+            gnss_error: (0.0, 0.0),
+            gnss_error_us: None,
             locator: Vector3::from(config.locator_m),
             latency_us,
             every,
@@ -127,6 +134,7 @@ impl AcousticPositioning {
 
     /// A new session: nothing in flight, a fix period at once.
     pub fn reset(&mut self) {
+        self.gnss_error_us = None;
         self.every.restart();
         self.pending.clear();
         self.last_outcome = None;
@@ -165,7 +173,10 @@ impl AcousticPositioning {
             None => self.fixed_solution(&locator),
             Some(m) => {
                 // The topside has not said where it is yet: no array, no fix.
-                let solved = m.source.pose().and_then(|pose| self.moving_solution(&m, &pose, &locator));
+                let solved = m
+                    .source
+                    .pose()
+                    .and_then(|pose| self.moving_solution(&m, &pose, &locator, k.time_us));
                 self.moving = Some(m);
                 solved
             }
@@ -192,7 +203,11 @@ impl AcousticPositioning {
         if range > c.max_range_m {
             return None;
         }
-        let error = Vector3::new(self.noise.scalar(c.noise_m), self.noise.scalar(c.noise_m), 0.0);
+        let error = Vector3::new(
+            self.noise.scalar(c.noise_m),
+            self.noise.scalar(c.noise_m),
+            0.0,
+        );
         Some((locator + error, c.noise_m, range))
     }
 
@@ -203,6 +218,7 @@ impl AcousticPositioning {
         m: &MovingTopside,
         pose: &TopsidePose,
         locator: &Vector3<f64>,
+        t_us: u64,
     ) -> Option<(Vector3<f64>, f64, f64)> {
         let array = pose.position_ned + pose.attitude * m.lever_arm_m;
         let relative = locator - array;
@@ -220,8 +236,8 @@ impl AcousticPositioning {
             self.noise.scalar(m.bearing_noise_deg * deg),
         );
         let n = self.config.noise_m;
-        let measured = bearing * in_array
-            + Vector3::new(self.noise.scalar(n), self.noise.scalar(n), 0.0);
+        let measured =
+            bearing * in_array + Vector3::new(self.noise.scalar(n), self.noise.scalar(n), 0.0);
         // The boat's attitude as its motion sensor has it: late by its lag (turned back by the
         // rates over it), and off by its errors.
         let lag = -pose.rates_body * m.motion_lag_s;
@@ -231,17 +247,28 @@ impl AcousticPositioning {
                 lag.y + self.noise.scalar(m.attitude_noise_deg * deg),
                 lag.z + self.noise.scalar(m.heading_noise_deg * deg),
             );
-        let gnss = pose.position_ned
-            + Vector3::new(
-                self.noise.scalar(m.gnss_noise_m),
-                self.noise.scalar(m.gnss_noise_m),
-                0.0,
-            );
+        // Keep the fraction `a` of the GNSS error over the time since the last fix and draw
+        // the rest, so that its variance stays σ² (the first fix draws it whole).
+        let a = match self.gnss_error_us {
+            Some(t) if m.gnss_correlation_s > 0.0 => {
+                (-(t_us.saturating_sub(t) as f64 * 1e-6) / m.gnss_correlation_s).exp()
+            }
+            _ => 0.0,
+        };
+        let fresh = (1.0 - a * a).sqrt();
+        self.gnss_error = (
+            a * self.gnss_error.0 + fresh * self.noise.scalar(m.gnss_noise_m),
+            a * self.gnss_error.1 + fresh * self.noise.scalar(m.gnss_noise_m),
+        );
+        self.gnss_error_us = Some(t_us);
+        let gnss = pose.position_ned + Vector3::new(self.gnss_error.0, self.gnss_error.1, 0.0);
         let mut fix = gnss + believed * m.lever_arm_m + believed * measured;
         // The depth is the vehicle's own sensor's (the topside takes it from there).
         fix.z = locator.z;
-        let angular = (m.heading_noise_deg.powi(2) + m.attitude_noise_deg.powi(2) + m.bearing_noise_deg.powi(2))
-            .sqrt()
+        let angular = (m.heading_noise_deg.powi(2)
+            + m.attitude_noise_deg.powi(2)
+            + m.bearing_noise_deg.powi(2))
+        .sqrt()
             * deg;
         let sigma = (n * n + m.gnss_noise_m.powi(2) + (range * angular).powi(2)).sqrt();
         Some((fix, sigma, range))
@@ -270,6 +297,7 @@ mod tests {
             vehicle: "ship".into(),
             lever_arm_m: Vector3::new(1.0, 0.0, 0.5),
             gnss_noise_m: 0.0,
+            gnss_correlation_s: 60.0,
             heading_noise_deg,
             attitude_noise_deg: 0.0,
             motion_lag_s: 0.1,
@@ -287,7 +315,11 @@ mod tests {
             time_us: t_us,
             position_ned: p,
             attitude: UnitQuaternion::identity(),
-            euler: crate::math::Euler { roll: 0.0, pitch: 0.0, yaw: 0.0 },
+            euler: crate::math::Euler {
+                roll: 0.0,
+                pitch: 0.0,
+                yaw: 0.0,
+            },
             velocity_ned: Vector3::zeros(),
             velocity_body: Vector3::zeros(),
             rates_body: Vector3::zeros(),
@@ -335,10 +367,38 @@ mod tests {
     }
 
     #[test]
+    fn the_boats_gnss_error_wanders_rather_than_jumps() {
+        let mut b = boat(0.0, Vector3::zeros());
+        b.gnss_noise_m = 0.5;
+        let mut a = AcousticPositioning::new(&config(), Noise::seeded(9));
+        a.mount_on(b);
+        let truth = Vector3::new(20.0, 20.0, 30.0);
+        let (mut sum, mut step, mut n, mut last) = (0.0, 0.0, 0.0, None::<Vector3<f64>>);
+        for i in 0..20_000u64 {
+            if let Some(f) = a.poll(&vehicle_at(truth, i * 500_000)) {
+                let e = f.position_ned - truth;
+                sum += e.x * e.x + e.y * e.y;
+                if let Some(l) = last {
+                    step += (e - l).norm_squared();
+                }
+                last = Some(e);
+                n += 1.0;
+            }
+        }
+        let (rms, step_rms) = ((sum / n).sqrt(), (step / n).sqrt());
+        // Stationary at 0.5 m per axis; from fix to fix (0.5 s of a 60 s correlation) about
+        // 0.5·√(2·(1 − e^(−1/120)))·√2 = 0.09 m.
+        assert!((rms - 0.5 * 2f64.sqrt()).abs() < 0.12, "rms {rms}");
+        assert!((step_rms - 0.091).abs() < 0.02, "fix to fix {step_rms}");
+    }
+
+    #[test]
     fn out_of_range_of_the_moving_array_there_is_no_fix() {
         let mut a = AcousticPositioning::new(&config(), Noise::seeded(3));
         a.mount_on(boat(0.0, Vector3::zeros()));
-        assert!(a.poll(&vehicle_at(Vector3::new(600.0, 20.0, 10.0), 0)).is_none());
+        assert!(a
+            .poll(&vehicle_at(Vector3::new(600.0, 20.0, 10.0), 0))
+            .is_none());
         assert_eq!(a.last_outcome, Some(AcousticOutcome::OutOfRange));
     }
 }

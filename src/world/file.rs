@@ -63,9 +63,11 @@ pub struct TopsideEntry {
     /// The array on it (m, FRD from its CO): a pole over the side, below the hull.
     #[serde(default = "d_lever")]
     pub lever_arm_m: [f64; 3],
-    /// Its GNSS's horizontal error, 1σ per axis (m).
+    /// Its GNSS's horizontal error, 1σ per axis (m), wandering over `gnss_correlation_s`.
     #[serde(default = "d_gnss")]
     pub gnss_noise_m: f64,
+    #[serde(default = "d_gnss_tau")]
+    pub gnss_correlation_s: f64,
     /// Its heading's error, 1σ (deg).
     #[serde(default = "d_heading")]
     pub heading_noise_deg: f64,
@@ -85,6 +87,9 @@ fn d_lever() -> [f64; 3] {
 }
 fn d_gnss() -> f64 {
     0.5
+}
+fn d_gnss_tau() -> f64 {
+    60.0
 }
 fn d_heading() -> f64 {
     0.5
