@@ -15,6 +15,14 @@ NED metres; `#` lines are comments, as in tests/reference/), or an MCAP recordin
 /actuators {"t","command":{NAME: value}} it reads (other topics are skipped). A column
 `depth` (a pressure sensor's) is drawn beside z; every other column is a command.
 
+A fleet (a world's run) is drawn as one chart of every vehicle's track, start marked, the
+contacts where they happened, and each vehicle's depth against time: give the directory of
+`marine-sitl simulate --world … --out DIR` (NAME.csv each, contacts.csv) or of `launch --world`
+(NAME/truth.csv each, contacts.csv), or a world's MCAP recording (/NAME/state, /contacts):
+
+    marine-sitl simulate --world two_boats_crossing --duration 60 --out crossing/
+    python3 tools/plot.py crossing/ --out crossing.png
+
 --compare OTHER overlays a second run dashed, e.g. a reference trajectory; its commands are
 drawn only where their names match the first run's (the references' u_cmd1… are in their
 own units: rad, rpm). A file with other column names is read with --map / --compare-map
@@ -174,6 +182,115 @@ def read_run(path, mapping, label, map_flag):
     return read_csv_run(path, mapping, label, map_flag)
 
 
+# ---------------------------------------------------------------------------- fleets
+
+
+def read_fleet_dir(path):
+    """Every vehicle's trajectory in a world's output directory, and its contacts."""
+    runs = []
+    for entry in sorted(os.listdir(path)):
+        full = os.path.join(path, entry)
+        if entry.endswith(".csv") and entry != "contacts.csv":
+            runs.append(read_csv_run(full, {}, entry[:-4], "--map"))
+        elif os.path.isfile(os.path.join(full, "truth.csv")):
+            runs.append(read_csv_run(os.path.join(full, "truth.csv"), {}, entry, "--map"))
+    if not runs:
+        raise InputError(f"{path}: no NAME.csv or NAME/truth.csv (a world's --out or run directory)")
+    contacts = []
+    contacts_file = os.path.join(path, "contacts.csv")
+    if os.path.isfile(contacts_file):
+        with open(contacts_file, newline="") as f:
+            for row in csv.DictReader(f):
+                contacts.append((float(row["t"]), row["a"], row["b"], row["event"]))
+    return runs, contacts
+
+
+def read_fleet_mcap(path):
+    """A world's recording: /NAME/state for each vehicle, /contacts."""
+    try:
+        from mcap.reader import make_reader
+    except ImportError:
+        raise InputError(f"{path}: reading MCAP needs the mcap package (pip install -r tools/requirements.txt)")
+    series, contacts = {}, []
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            topic = channel.topic
+            if topic == "/contacts":
+                d = json.loads(message.data)
+                contacts.append((float(d["t"]), d["a"], d["b"], d["event"]))
+            elif topic.endswith("/state") and topic.count("/") == 2:
+                name = topic.split("/")[1]
+                s = series.setdefault(name, {k: [] for k in STATE + ["depth"]})
+                take_state(s, json.loads(message.data), path)
+    if not series:
+        raise InputError(f"{path}: no /NAME/state topics (a world's recording)")
+    return [Run(name, s) for name, s in sorted(series.items())], contacts
+
+
+def is_fleet_mcap(path):
+    try:
+        from mcap.reader import make_reader
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except Exception:
+        return False
+    topics = {c.topic for c in summary.channels.values()} if summary else set()
+    return "/state" not in topics and any(t.endswith("/state") for t in topics)
+
+
+def draw_fleet(runs, contacts, out, title):
+    try:
+        import matplotlib
+    except ImportError:
+        raise InputError("plotting needs matplotlib (pip install -r tools/requirements.txt)")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(13, 8), layout="constrained")
+    grid = fig.add_gridspec(1, 3)
+    track, depth = fig.add_subplot(grid[0, 0:2]), fig.add_subplot(grid[0, 2])
+    many = len(runs) > 12
+    for k, run in enumerate(runs):
+        s = run.series
+        colour = COLOURS[k % len(COLOURS)]
+        # A swarm: thin lines, no legend; a few vehicles: each named.
+        track.plot(s["y"], s["x"], color=colour, linewidth=0.6 if many else 1.5,
+                   label=None if many else run.label)
+        track.plot(s["y"][:1], s["x"][:1], "o", color=colour, markersize=2 if many else 5)
+        if not many:
+            depth.plot(s["t"], s["z"], color=colour, label=run.label)
+    by_name = {run.label: run for run in runs}
+    met = [c for c in contacts if c[3] == "start"]
+    for t, a, b, _ in met:
+        run = by_name.get(a)
+        if run is None or not run.series["t"]:
+            continue
+        ts = run.series["t"]
+        i = min(range(len(ts)), key=lambda j: abs(ts[j] - t))
+        track.plot(run.series["y"][i], run.series["x"][i], "x", color="black", markersize=10, markeredgewidth=2)
+    track.set_xlabel("east (m)")
+    track.set_ylabel("north (m)")
+    track.set_aspect("equal", adjustable="datalim")
+    track.grid(True, alpha=0.3)
+    track.set_title(f"{len(runs)} vehicles" + (f", {len(met)} contacts (×)" if met else ""))
+    if not many:
+        track.legend(loc="best", fontsize="small")
+        depth.legend(loc="best", fontsize="small")
+    depth.set_xlabel("t (s)")
+    depth.set_ylabel("z (m, down)")
+    depth.invert_yaxis()
+    depth.grid(True, alpha=0.3)
+    depth.set_title("depth" if not many else "depth (drawn for up to 12 vehicles)")
+    if title:
+        fig.suptitle(title)
+    try:
+        fig.savefig(out, dpi=90)
+    except OSError as e:
+        raise InputError(f"--out {out}: {e.strerror}")
+    finally:
+        plt.close(fig)
+
+
 # ---------------------------------------------------------------------------- preparing
 
 
@@ -312,7 +429,7 @@ def decorate(axes, yaw_rate, from_start):
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="plot.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run", help="a trajectory CSV or an MCAP recording")
+    p.add_argument("run", help="a trajectory CSV or an MCAP recording; or a world's output directory or recording")
     p.add_argument("--out", metavar="PNG", help="the picture to write (default: the input's name with .png)")
     p.add_argument("--compare", metavar="OTHER", help="a second run (CSV or MCAP) drawn dashed over the first")
     p.add_argument("--relative", action="store_true",
@@ -331,6 +448,20 @@ def main(argv=None):
         mapping, compare_mapping = parse_mapping(args.map, "--map"), parse_mapping(args.compare_map, "--compare-map")
         if (compare_mapping or args.compare_label) and not args.compare:
             raise InputError("--compare-map and --compare-label need --compare OTHER")
+        fleet = None
+        if os.path.isdir(args.run):
+            fleet = read_fleet_dir(args.run)
+        elif is_fleet_mcap(args.run):
+            fleet = read_fleet_mcap(args.run)
+        if fleet is not None:
+            if args.compare or mapping:
+                raise InputError("--compare and --map are for one vehicle's run, not a fleet")
+            runs, contacts = fleet
+            out = args.out or args.run.rstrip("/") + ".png"
+            draw_fleet(runs, contacts, out, args.title)
+            met = sum(1 for c in contacts if c[3] == "start")
+            print(f"wrote {out} from a fleet of {len(runs)} vehicles ({sum(len(r.series['t']) for r in runs)} states, {met} contacts)")
+            return 0
         runs = [read_run(args.run, mapping, args.label or os.path.basename(args.run), "--map")]
         if args.compare:
             label = args.compare_label or os.path.basename(args.compare)

@@ -21,6 +21,7 @@ pub struct SimulateArgs {
     /// one sea, on one clock, hulls that meet in contact. --set NAME.ACTUATOR=VALUE[@T0:T1]
     /// (NAME `*` for every vehicle) adds to a vehicle's commands; --out DIR writes a CSV per
     /// vehicle and contacts.csv.
+    /// --record FILE.mcap records every vehicle in one scene, each under its name.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["vehicle", "start", "current", "force", "torque", "fault"])]
     pub world: Option<PathBuf>,
     /// With --world: the threads the vehicles are stepped on (default: one per core). The

@@ -140,11 +140,6 @@ impl Files {
 }
 
 pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
-    if args.record.is_some() {
-        return Err(CliError::Usage(
-            "--record with --world: a world's recording is made by `run --world --record`".into(),
-        ));
-    }
     let path = crate::catalogue::world(world_arg);
     let mut spec = file::read(&path).map_err(|e| match (&e, world_arg.components().count()) {
         (crate::config::ConfigError::Io { .. }, 1) if !world_arg.is_file() => {
@@ -165,7 +160,7 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
     let every_us = ((args.every * 1e6).round() as u64).max(1);
     let dt_us = args.dt.map(|dt| ((dt * 1e6).round() as u64).max(1));
     let mut world = World::from_spec(&spec, &sea, dt_us)?;
-    if dt_us.is_none() && args.out.is_some() {
+    if dt_us.is_none() && (args.out.is_some() || args.record.is_some()) {
         // Rows fall on steps' ends.
         world.set_step(divide_step(world.dt_us, every_us));
     }
@@ -203,6 +198,39 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
         Some(dir) => Some(Files::create(dir, &world, every_us)?),
         None => None,
     };
+    let mut fleet = match &args.record {
+        None => None,
+        Some(path) => {
+            let vehicles: Vec<(String, String)> = spec
+                .crafts
+                .iter()
+                .map(|c| (c.name.clone(), c.file.display().to_string()))
+                .collect();
+            Some(crate::view::FleetView::open(
+                None,
+                Some(path),
+                &spec.name,
+                &vehicles,
+            )?)
+        }
+    };
+    let options = crate::view::ViewOptions {
+        pose_period_us: every_us,
+        scene_period_us: every_us.max(crate::view::ViewOptions::default().scene_period_us),
+    };
+    let mut views = Vec::new();
+    if let Some(f) = fleet.as_mut() {
+        for c in &world.crafts {
+            views.push(crate::view::FoxgloveView::in_fleet(
+                f.seat(&c.name),
+                &c.sim,
+                options,
+            )?);
+        }
+    }
+    for (v, c) in views.iter_mut().zip(&world.crafts) {
+        v.publish(&c.sim);
+    }
     let end_us = (args.duration * 1e6).round() as u64;
     let rss_before = resident_mb();
     let mut io_error = None;
@@ -217,6 +245,9 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
     world.run_to(end_us, threads, |w| {
         steps += 1;
         for e in &w.events[said..] {
+            if let Some(f) = fleet.as_mut() {
+                f.contact(&e.message());
+            }
             eprintln!(
                 "contact {:.3} s: {} and {} {}{}",
                 e.time_us as f64 * 1e-6,
@@ -237,6 +268,9 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
                 return false;
             }
         }
+        for (v, c) in views.iter_mut().zip(&w.crafts) {
+            v.publish(&c.sim);
+        }
         w.blown_up().is_none()
     });
     let elapsed = started.elapsed().as_secs_f64();
@@ -248,6 +282,12 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
         });
     }
     if let Some(f) = files {
+        f.finish()?;
+    }
+    for v in views {
+        v.finish()?;
+    }
+    if let Some(f) = fleet {
         f.finish()?;
     }
     if let Some((name, b)) = world.blown_up() {

@@ -91,8 +91,9 @@ impl WorldPlan {
             .collect()
     }
 
-    pub fn seat(&self, i: usize) -> Seat {
+    pub fn seat(&self, i: usize, view: Option<&mut crate::view::FleetView>) -> Seat {
         Seat {
+            view: view.map(|v| v.seat(&self.spec.crafts[i].name)),
             name: self.spec.crafts[i].name.clone(),
             place: self.world.place(i),
             seafloor_depth_m: self.spec.seafloor_depth_m,
@@ -171,6 +172,7 @@ impl WorldPlan {
         sea: &super::load::SeaArgs,
         dt_s: f64,
         out: Option<&Path>,
+        mut view: Option<&mut crate::view::FleetView>,
         stop: Arc<AtomicBool>,
     ) -> Result<Option<std::thread::JoinHandle<Result<(), CliError>>>, CliError> {
         let mut followers = Vec::new();
@@ -203,6 +205,13 @@ impl WorldPlan {
                 crate::sim::Simulation::new(vehicle, ((dt_s * 1e6).round() as u64).max(1));
             sim.set_sea(sea);
             sim.join(self.world.place(i));
+            let view = match view.as_deref_mut() {
+                Some(v) => Some(
+                    crate::view::FoxgloveView::in_fleet(v.seat(&c.name), &sim, Default::default())
+                        .map_err(CliError::from)?,
+                ),
+                None => None,
+            };
             let log = match out {
                 None => None,
                 Some(dir) => {
@@ -219,7 +228,7 @@ impl WorldPlan {
                     ))
                 }
             };
-            followers.push((sim, windows, log));
+            followers.push((sim, windows, log, view));
         }
         if followers.is_empty() {
             return Ok(None);
@@ -227,7 +236,7 @@ impl WorldPlan {
         Ok(Some(std::thread::spawn(move || {
             let mut commands = [0.0; crate::actuators::MAX_ACTUATORS];
             while !stop.load(Ordering::Relaxed) {
-                for (sim, windows, log) in &mut followers {
+                for (sim, windows, log, view) in &mut followers {
                     let n = sim.vehicle.actuators.len();
                     crate::commands::commands_at(
                         windows,
@@ -246,9 +255,12 @@ impl WorldPlan {
                     }
                     // Waits here while the others are behind, or while no autopilot is live.
                     sim.advance(FOLLOWER_FRAME_US);
+                    if let Some(v) = view.as_mut() {
+                        v.publish(sim);
+                    }
                 }
             }
-            for (_, _, log) in &mut followers {
+            for (_, _, log, _) in &mut followers {
                 if let Some((w, path)) = log.as_mut() {
                     w.flush().map_err(|source| CliError::Io {
                         path: path.clone(),
@@ -317,10 +329,17 @@ impl WorldStatus {
     }
 
     /// Event lines for what happened since the last call, and the status line when due.
-    pub fn tick(&mut self, world: &SharedWorld) -> Result<(), CliError> {
+    pub fn tick(
+        &mut self,
+        world: &SharedWorld,
+        mut view: Option<&mut crate::view::FleetView>,
+    ) -> Result<(), CliError> {
         for e in world.events_since(self.events_told) {
             self.events_told += 1;
             self.line(&contact_text(&e));
+            if let Some(v) = view.as_deref_mut() {
+                v.contact(&e.message());
+            }
             if let Some((f, path)) = self.contacts.as_mut() {
                 writeln!(
                     f,
@@ -408,8 +427,12 @@ impl WorldStatus {
     }
 
     /// The closing lines: the clock's record and the contacts.
-    pub fn finish(mut self, world: &SharedWorld) -> Result<(), CliError> {
-        self.tick(world)?;
+    pub fn finish(
+        mut self,
+        world: &SharedWorld,
+        view: Option<&mut crate::view::FleetView>,
+    ) -> Result<(), CliError> {
+        self.tick(world, view)?;
         let skew = world.skew();
         self.line(&skew_text(&skew));
         if let Some((mut f, path)) = self.contacts.take() {
@@ -523,6 +546,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         })?;
     }
     let common = common_run_flags(&args);
+    let mut view = fleet_view(&plan, args.foxglove, args.record.as_deref(), args.instance)?;
     // Every link is open before any is served: a port taken is refused before anything runs.
     let mut servers = Vec::new();
     for &i in &linked {
@@ -545,7 +569,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 plan.spec.crafts[i].name
             ))
         })?;
-        run_args.world = Some(plan.seat(i));
+        run_args.world = Some(plan.seat(i, view.as_mut()));
         servers.push((
             plan.spec.crafts[i].name.clone(),
             super::run::open(&run_args)?,
@@ -560,7 +584,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     for (name, s) in &servers {
         eprintln!("  {name}: {}", s.describe());
     }
-    let followers = plan.spawn_followers(&args.sea, args.dt, args.out.as_deref(), stop.clone())?;
+    let followers = plan.spawn_followers(
+        &args.sea,
+        args.dt,
+        args.out.as_deref(),
+        view.as_mut(),
+        stop.clone(),
+    )?;
     let mut threads = Vec::new();
     for (name, server) in servers {
         let stop = stop.clone();
@@ -579,7 +609,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     )?;
     let mut result = Ok(());
     while !stop.load(Ordering::Relaxed) {
-        status.tick(&plan.world)?;
+        status.tick(&plan.world, view.as_mut())?;
         if let Some((name, _)) = threads.iter().find(|(_, t)| t.is_finished()) {
             result = Err(CliError::Launch(format!("{name}'s link stopped serving")));
             break;
@@ -608,8 +638,40 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             result = r;
         }
     }
-    status.finish(&plan.world)?;
+    status.finish(&plan.world, view.as_mut())?;
+    if let Some(v) = view {
+        v.finish()?;
+    }
     result
+}
+
+/// The fleet's Foxglove scene, if it is to be shown (`--foxglove`, on 8765 + 10·instance by
+/// default) or recorded.
+fn fleet_view(
+    plan: &WorldPlan,
+    live: Option<Option<std::net::SocketAddr>>,
+    record: Option<&Path>,
+    instance: u16,
+) -> Result<Option<crate::view::FleetView>, CliError> {
+    if live.is_none() && record.is_none() {
+        return Ok(None);
+    }
+    let live = live.map(|a| {
+        a.unwrap_or_else(|| {
+            std::net::SocketAddr::from(([127, 0, 0, 1], super::run::FOXGLOVE_PORT + 10 * instance))
+        })
+    });
+    let vehicles: Vec<(String, String)> = plan
+        .spec
+        .crafts
+        .iter()
+        .map(|c| (c.name.clone(), c.file.display().to_string()))
+        .collect();
+    let view = crate::view::FleetView::open(live, record, &plan.spec.name, &vehicles)?;
+    if let Some(a) = view.live_addr() {
+        eprintln!("Foxglove: ws://{a} (Open connection → Foxglove WebSocket): every vehicle of the world in one scene");
+    }
+    Ok(Some(view))
 }
 
 /// One vehicle's seat in a launched world: its place, its ground-station system id, and the
@@ -719,6 +781,11 @@ pub fn launch(
     let stop = Arc::new(AtomicBool::new(false));
     let reason = Arc::new(std::sync::Mutex::new(String::new()));
     let common = common_launch_flags(&args);
+    let record = args
+        .record
+        .as_ref()
+        .map(|r| r.clone().unwrap_or_else(|| run_dir.join("world.mcap")));
+    let mut view = fleet_view(&plan, args.foxglove, record.as_deref(), 0)?;
     let mut sessions = Vec::new();
     for &i in &linked {
         let c = &plan.spec.crafts[i];
@@ -754,15 +821,6 @@ pub fn launch(
             line.push(format!("--param={p}"));
         }
         line.push(format!("--run-dir={}", run_dir.join(&c.name).display()));
-        if let Some(a) = &args.foxglove {
-            line.push(match a {
-                Some(a) => format!("--foxglove={}:{}", a.ip(), a.port() + i as u16),
-                None => "--foxglove".into(),
-            });
-        }
-        if args.record.is_some() {
-            line.push("--record".into());
-        }
         if args.quiet {
             line.push("--quiet".into());
         }
@@ -777,7 +835,7 @@ pub fn launch(
         )
         .map_err(|e| CliError::Usage(format!("{}: {}: {e}", plan.spec.path.display(), c.name)))?;
         one.world = Some(LaunchSeat {
-            seat: plan.seat(i),
+            seat: plan.seat(i, view.as_mut()),
             system_id: (FIRST_SYSTEM_ID as usize + i).min(255) as u8,
             stop: stop.clone(),
             reason: reason.clone(),
@@ -791,7 +849,13 @@ pub fn launch(
         sessions.len(),
         run_dir.display()
     );
-    let followers = plan.spawn_followers(&args.sea, 0.001, Some(&run_dir), stop.clone())?;
+    let followers = plan.spawn_followers(
+        &args.sea,
+        0.001,
+        Some(&run_dir),
+        view.as_mut(),
+        stop.clone(),
+    )?;
     let mut threads = Vec::new();
     for (name, one) in sessions {
         let signals = signals.clone();
@@ -801,7 +865,7 @@ pub fn launch(
     let mut status = WorldStatus::new(args.quiet, Some(&run_dir.join("contacts.csv")))?;
     let mut failed: Option<CliError> = None;
     loop {
-        status.tick(&plan.world)?;
+        status.tick(&plan.world, view.as_mut())?;
         if let Some(sig) = signals.received() {
             set_reason(&reason, sig);
             break;
@@ -852,7 +916,10 @@ pub fn launch(
         }
     }
     let skew = plan.world.skew();
-    status.finish(&plan.world)?;
+    status.finish(&plan.world, view.as_mut())?;
+    if let Some(v) = view {
+        v.finish()?;
+    }
     let record = serde_json::json!({
         "world": plan.spec.name,
         "file": plan.spec.path.display().to_string(),

@@ -18,6 +18,12 @@
 //! simulator holds it (position NED, the body→NED quaternion). So a vehicle heading east moves
 //! along the grid's +x (Foxglove's red axis), north is +y, and down is down.
 //!
+//! A fleet ([`FleetView`]: `run --world`, `launch --world`, `simulate --world --record`) is one
+//! scene, served and recorded once: each vehicle's channels under its name (`/<name>/tf`,
+//! `/<name>/scene`, `/<name>/state`, …), its body frame `ned` → `<name>`, its entities
+//! `<name>/vehicle`, …; the water, the seafloor and the compass drawn once, by the first; and
+//! `/contacts` (JSON: `t, a, b, event, depth_m, force_n`), each contact's start and end.
+//!
 //! Rates are of simulated time, so a recording has the same rows whatever the run's speed:
 //! poses and time series every 20 ms, the scene every 200 ms (it carries the whole
 //! trajectory). Nothing is encoded for a channel nobody listens to, and a live client that
@@ -101,7 +107,28 @@ struct Live {
     addr: SocketAddr,
 }
 
+/// One vehicle's view in a fleet's scene.
+#[derive(Debug, Clone)]
+struct Member {
+    name: String,
+    /// The first draws the water, the seafloor and the compass, and hangs `ned` in `world`.
+    first: bool,
+    /// The fleet is recorded: every due message is written (see `wall_allows`).
+    recorded: bool,
+    /// The fleet's log time of simulated time 0 (UTC, ns).
+    epoch_ns: u64,
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 pub struct FoxgloveView {
+    member: Option<Member>,
+    /// The body frame's name: `base_link`, or the vehicle's name in a fleet.
+    body_frame: String,
     tf: Channel<fg::FrameTransforms>,
     scene: Channel<fg::SceneUpdate>,
     state: Arc<RawChannel>,
@@ -155,41 +182,68 @@ impl FoxgloveView {
         options: ViewOptions,
     ) -> Result<Self, ViewError> {
         let context = Context::new();
-        let tf = context
-            .channel_builder("/tf")
-            .build::<fg::FrameTransforms>();
-        let scene = context.channel_builder("/scene").build::<fg::SceneUpdate>();
-        let names: Vec<String> = sim
-            .vehicle
-            .actuators
-            .iter()
-            .map(|a| a.name.clone())
-            .collect();
-        let state = json_channel(&context, "/state", "marine_sitl.State", state_schema())?;
-        let actuators = json_channel(
-            &context,
-            "/actuators",
-            "marine_sitl.Actuators",
-            actuators_schema(&sim.vehicle),
-        )?;
-
         let live = match live {
             None => None,
             Some(addr) => Some(start_server(&context, addr, &sim.vehicle.name)?),
         };
         let recording = match record {
             None => None,
-            Some(path) => Some((start_recording(&context, path, &sim.vehicle)?, path.into())),
+            Some(path) => Some((
+                start_recording(&context, path, vehicle_metadata(&sim.vehicle))?,
+                path.into(),
+            )),
         };
+        Self::on_context(context, None, live, recording, sim, options)
+    }
+
+    fn on_context(
+        context: Arc<Context>,
+        member: Option<Member>,
+        live: Option<Live>,
+        recording: Option<(McapWriterHandle<BufWriter<File>>, PathBuf)>,
+        sim: &Simulation,
+        options: ViewOptions,
+    ) -> Result<Self, ViewError> {
+        let prefix = member
+            .as_ref()
+            .map_or(String::new(), |m| format!("/{}", m.name));
+        let topic = |t: &str| format!("{prefix}{t}");
+        let tf = context
+            .channel_builder(topic("/tf"))
+            .build::<fg::FrameTransforms>();
+        let scene = context
+            .channel_builder(topic("/scene"))
+            .build::<fg::SceneUpdate>();
+        let names: Vec<String> = sim
+            .vehicle
+            .actuators
+            .iter()
+            .map(|a| a.name.clone())
+            .collect();
+        let state = json_channel(
+            &context,
+            &topic("/state"),
+            "marine_sitl.State",
+            state_schema(),
+        )?;
+        let actuators = json_channel(
+            &context,
+            &topic("/actuators"),
+            "marine_sitl.Actuators",
+            actuators_schema(&sim.vehicle),
+        )?;
 
         let hull = Hull::of(&sim.vehicle);
-        let epoch_ns = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
+        // A fleet's members log on its clock, so that their times line up.
+        let epoch_ns = member.as_ref().map_or_else(now_ns, |m| m.epoch_ns);
         let wall_past = Instant::now()
             .checked_sub(Duration::from_secs(1))
             .unwrap_or_else(Instant::now);
         Ok(Self {
+            body_frame: member
+                .as_ref()
+                .map_or(BODY_FRAME.to_string(), |m| m.name.clone()),
+            member,
             tf,
             scene,
             state,
@@ -259,9 +313,13 @@ impl FoxgloveView {
             return;
         }
         if self.sensors.is_none() {
+            let topic = match &self.member {
+                Some(m) => format!("/{}/sensors", m.name),
+                None => "/sensors".to_string(),
+            };
             match json_channel(
                 &self.context,
-                "/sensors",
+                &topic,
                 "marine_sitl.Sensors",
                 sensors_schema(),
             ) {
@@ -320,7 +378,7 @@ impl FoxgloveView {
     /// than real time is also held to twice the rate in wall-clock time, which is all a
     /// screen can show.
     fn wall_allows(&mut self, which: Which) -> bool {
-        if self.recording.is_some() {
+        if self.recording.is_some() || self.member.as_ref().is_some_and(|m| m.recorded) {
             return true;
         }
         let (last, period_us) = match which {
@@ -352,24 +410,25 @@ impl FoxgloveView {
             return;
         }
         let b = &sim.state.body;
-        let msg = fg::FrameTransforms {
-            transforms: vec![
-                fg::FrameTransform {
-                    timestamp: Some(timestamp(stamp)),
-                    parent_frame_id: WORLD_FRAME.into(),
-                    child_frame_id: NED_FRAME.into(),
-                    translation: Some(fg_vector(&Vector3::zeros())),
-                    rotation: Some(fg_quaternion(&world_to_ned())),
-                },
-                fg::FrameTransform {
-                    timestamp: Some(timestamp(stamp)),
-                    parent_frame_id: NED_FRAME.into(),
-                    child_frame_id: BODY_FRAME.into(),
-                    translation: Some(fg_vector(&b.position_ned)),
-                    rotation: Some(fg_quaternion(&b.unit_attitude())),
-                },
-            ],
+        let body = fg::FrameTransform {
+            timestamp: Some(timestamp(stamp)),
+            parent_frame_id: NED_FRAME.into(),
+            child_frame_id: self.body_frame.clone(),
+            translation: Some(fg_vector(&b.position_ned)),
+            rotation: Some(fg_quaternion(&b.unit_attitude())),
         };
+        let mut transforms = Vec::with_capacity(2);
+        if self.draws_world() {
+            transforms.push(fg::FrameTransform {
+                timestamp: Some(timestamp(stamp)),
+                parent_frame_id: WORLD_FRAME.into(),
+                child_frame_id: NED_FRAME.into(),
+                translation: Some(fg_vector(&Vector3::zeros())),
+                rotation: Some(fg_quaternion(&world_to_ned())),
+            });
+        }
+        transforms.push(body);
+        let msg = fg::FrameTransforms { transforms };
         self.tf.log_with_time(&msg, stamp);
     }
 
@@ -425,18 +484,43 @@ impl FoxgloveView {
         }
     }
 
+    /// Alone, or the first of a fleet: it draws the water, the floor and the compass.
+    fn draws_world(&self) -> bool {
+        self.member.as_ref().is_none_or(|m| m.first)
+    }
+
     fn scene_update(&self, sim: &Simulation, stamp: u64) -> fg::SceneUpdate {
+        let named = |id: &str| match &self.member {
+            Some(m) => format!("{}/{id}", m.name),
+            None => id.to_string(),
+        };
         let entity = |id: &str, frame: &str| fg::SceneEntity {
             timestamp: Some(timestamp(stamp)),
             frame_id: frame.into(),
-            id: id.into(),
+            id: named(id),
             frame_locked: true,
             ..Default::default()
         };
-        let mut vehicle = entity("vehicle", BODY_FRAME);
+        let body_frame = self.body_frame.as_str();
+        let mut vehicle = entity("vehicle", body_frame);
         self.hull.draw(&mut vehicle);
+        if let Some(m) = &self.member {
+            // Its name over it, so that a fleet's vehicles can be told apart.
+            vehicle.texts.push(fg::TextPrimitive {
+                pose: Some(identity_pose(&Vector3::new(
+                    0.0,
+                    0.0,
+                    -self.hull.size.z.max(0.5) * 1.5,
+                ))),
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: Some(rgba(1.0, 1.0, 1.0, 1.0)),
+                text: m.name.clone(),
+            });
+        }
 
-        let mut actuators = entity("actuators", BODY_FRAME);
+        let mut actuators = entity("actuators", body_frame);
         actuators.arrows = self.arrows(sim);
 
         let mut trajectory = entity("trajectory", NED_FRAME);
@@ -472,6 +556,12 @@ impl FoxgloveView {
             let mut tether = entity("tether", NED_FRAME);
             tether.lines.push(tether_line(t));
             entities.push(tether);
+        }
+        if !self.draws_world() {
+            return fg::SceneUpdate {
+                deletions: Vec::new(),
+                entities,
+            };
         }
         let floor_z = sim.vehicle.floor_z();
         match sim.vehicle.dynamics {
@@ -597,6 +687,166 @@ impl Drop for FoxgloveView {
     }
 }
 
+/// A fleet's one scene: the live server and the recording that every vehicle's view
+/// ([`FleetView::member`]) logs into, each under its own name.
+pub struct FleetView {
+    context: Arc<Context>,
+    live: Option<Live>,
+    recording: Option<(McapWriterHandle<BufWriter<File>>, PathBuf)>,
+    members: usize,
+    epoch_ns: u64,
+    /// `/contacts`: each contact's start and end between two vehicles.
+    contacts: Arc<RawChannel>,
+    json: Vec<u8>,
+}
+
+/// A contact between two hulls, on `/contacts`.
+#[derive(serde::Serialize)]
+pub struct ContactMsg<'a> {
+    pub t: f64,
+    pub a: &'a str,
+    pub b: &'a str,
+    /// `start` or `end`.
+    pub event: &'a str,
+    pub depth_m: f64,
+    pub force_n: f64,
+}
+
+/// What a vehicle's view needs of its fleet's: made by [`FleetView::seat`], sent to the
+/// vehicle's thread, opened there with [`FoxgloveView::in_fleet`].
+#[derive(Clone)]
+pub struct FleetSeat {
+    context: Arc<Context>,
+    member: Member,
+}
+
+impl std::fmt::Debug for FleetSeat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "FleetSeat({:?})", self.member)
+    }
+}
+
+impl FleetView {
+    /// Live on `live`, recorded to `record`, or both; `vehicles`: (name, file) of each, for
+    /// the recording's metadata.
+    pub fn open(
+        live: Option<SocketAddr>,
+        record: Option<&Path>,
+        world: &str,
+        vehicles: &[(String, String)],
+    ) -> Result<FleetView, ViewError> {
+        let context = Context::new();
+        let live = match live {
+            None => None,
+            Some(addr) => Some(start_server(&context, addr, world)?),
+        };
+        let recording = match record {
+            None => None,
+            Some(path) => {
+                let mut about = BTreeMap::new();
+                about.insert("world".to_string(), world.to_string());
+                about.insert(
+                    "vehicles".to_string(),
+                    vehicles
+                        .iter()
+                        .map(|(n, f)| format!("{n} ({f})"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                );
+                about.insert(
+                    "frames".to_string(),
+                    "world: ENU (x east, y north, z up); ned: NED at home; <name>: each vehicle's body FRD at CO".into(),
+                );
+                Some((start_recording(&context, path, about)?, path.into()))
+            }
+        };
+        let contacts = json_channel(
+            &context,
+            "/contacts",
+            "marine_sitl.Contact",
+            serde_json::json!({
+                "type": "object",
+                "properties": {
+                    "t": number("simulated time (s)"),
+                    "a": {"type": "string", "description": "one vehicle"},
+                    "b": {"type": "string", "description": "the other"},
+                    "event": {"type": "string", "description": "start or end"},
+                    "depth_m": number("how far the hulls are into each other (m)"),
+                    "force_n": number("the contact force between them (N)"),
+                }
+            }),
+        )?;
+        Ok(FleetView {
+            context,
+            live,
+            recording,
+            members: 0,
+            epoch_ns: now_ns(),
+            contacts,
+            json: Vec::with_capacity(256),
+        })
+    }
+
+    /// A contact's start or end, on `/contacts` at its time.
+    pub fn contact(&mut self, msg: &ContactMsg<'_>) {
+        if !self.contacts.has_sinks() {
+            return;
+        }
+        self.json.clear();
+        if serde_json::to_writer(&mut self.json, msg).is_ok() {
+            let stamp = self.epoch_ns + (msg.t * 1e9).round() as u64;
+            self.contacts
+                .log_with_meta(&self.json, PartialMetadata::with_log_time(stamp));
+        }
+    }
+
+    /// The next vehicle's seat in the scene (the first draws the water and the floor).
+    pub fn seat(&mut self, name: &str) -> FleetSeat {
+        self.members += 1;
+        FleetSeat {
+            context: self.context.clone(),
+            member: Member {
+                name: name.to_string(),
+                first: self.members == 1,
+                recorded: self.recording.is_some(),
+                epoch_ns: self.epoch_ns,
+            },
+        }
+    }
+
+    pub fn live_addr(&self) -> Option<SocketAddr> {
+        self.live.as_ref().map(|l| l.addr)
+    }
+
+    /// Stops the live server and closes the recording, once every member is done.
+    pub fn finish(mut self) -> Result<(), ViewError> {
+        if let Some(live) = self.live.take() {
+            live.stop();
+        }
+        if let Some((handle, path)) = self.recording.take() {
+            let fail = |reason: String| ViewError::Finish {
+                path: path.clone(),
+                reason,
+            };
+            let mut writer = handle.close().map_err(|e| fail(e.to_string()))?;
+            writer.flush().map_err(|e| fail(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
+
+impl FoxgloveView {
+    /// A vehicle's view in its fleet's scene: its channels under its name; the fleet serves
+    /// and records them.
+    pub fn in_fleet(
+        seat: FleetSeat,
+        sim: &Simulation,
+        options: ViewOptions,
+    ) -> Result<Self, ViewError> {
+        Self::on_context(seat.context, Some(seat.member), None, None, sim, options)
+    }
+}
+
 impl Live {
     fn stop(self) {
         drop(self.server.stop());
@@ -649,10 +899,22 @@ fn start_server(context: &Arc<Context>, addr: SocketAddr, name: &str) -> Result<
     })
 }
 
+/// A recording's metadata for one vehicle.
+fn vehicle_metadata(vehicle: &Vehicle) -> BTreeMap<String, String> {
+    let mut about = BTreeMap::new();
+    about.insert("vehicle".to_string(), vehicle.name.clone());
+    about.insert("description".to_string(), vehicle.description.clone());
+    about.insert(
+        "frames".to_string(),
+        "world: ENU (x east, y north, z up); ned: NED at home; base_link: body FRD at CO".into(),
+    );
+    about
+}
+
 fn start_recording(
     context: &Arc<Context>,
     path: &Path,
-    vehicle: &Vehicle,
+    about: BTreeMap<String, String>,
 ) -> Result<McapWriterHandle<BufWriter<File>>, ViewError> {
     let fail = |source| ViewError::Record {
         path: path.into(),
@@ -665,13 +927,6 @@ fn start_recording(
         .mcap_writer_with_options(McapWriteOptions::default().compression(None))
         .create(BufWriter::new(file))
         .map_err(|e| fail(std::io::Error::other(e.to_string())))?;
-    let mut about = BTreeMap::new();
-    about.insert("vehicle".to_string(), vehicle.name.clone());
-    about.insert("description".to_string(), vehicle.description.clone());
-    about.insert(
-        "frames".to_string(),
-        "world: ENU (x east, y north, z up); ned: NED at home; base_link: body FRD at CO".into(),
-    );
     handle
         .write_metadata("marine-sitl", about)
         .map_err(|e| fail(std::io::Error::other(e.to_string())))?;

@@ -3,4 +3,4 @@
 
 pub mod foxglove;
 
-pub use self::foxglove::{FoxgloveView, ViewError, ViewOptions};
+pub use self::foxglove::{ContactMsg, FleetSeat, FleetView, FoxgloveView, ViewError, ViewOptions};

@@ -77,6 +77,20 @@ pub struct ContactEvent {
     pub force_n: f64,
 }
 
+impl ContactEvent {
+    /// As the Foxglove scene's `/contacts` carries it.
+    pub fn message(&self) -> crate::view::ContactMsg<'_> {
+        crate::view::ContactMsg {
+            t: self.time_us as f64 * 1e-6,
+            a: &self.a,
+            b: &self.b,
+            event: if self.started { "start" } else { "end" },
+            depth_m: self.depth_m,
+            force_n: self.force_n,
+        }
+    }
+}
+
 #[derive(Debug)]
 pub struct World {
     pub name: String,

@@ -124,6 +124,8 @@ pub struct Seat {
     pub home: crate::math::geodesy::GeoPoint,
     /// Its acoustic positioning's array on another vehicle of the world, if so.
     pub acoustic_topside: Option<crate::sensors::MovingTopside>,
+    /// Its place in the fleet's Foxglove scene, if the world is shown or recorded.
+    pub view: Option<crate::view::FleetSeat>,
 }
 
 /// A vehicle of the world as a moving topside: its latest pose (at most a frame from the

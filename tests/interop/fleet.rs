@@ -122,9 +122,10 @@ impl WorldRun {
         )
     }
 
-    /// Keeps the scratch for a look when a row failed, else removes it.
+    /// Keeps the scratch for a look when a row failed (or with MARINE_SITL_KEEP set), else
+    /// removes it.
     fn finish(self, rows: &[Row]) {
-        if rows.iter().all(|r| r.pass) {
+        if rows.iter().all(|r| r.pass) && std::env::var_os("MARINE_SITL_KEEP").is_none() {
             let _ = std::fs::remove_dir_all(&self.scratch);
         } else {
             let log = std::fs::read_to_string(self.scratch.join("launch.log")).unwrap_or_default();
@@ -235,14 +236,16 @@ acoustic_topside = { vehicle = "ship", lever_arm_m = [0.0, 0.0, 1.0] }
 "#;
     let mut run = WorldRun::start("survey", world, 2, "5");
     let mut ship = options(Flavour::Rover, "tcp:127.0.0.1:6290".into(), "MANUAL");
-    ship.phases = phases(&["mode=LOITER:150:0,0,0,0"]);
+    ship.phases = phases(&["mode=LOITER:155:0,0,0,0"]);
     let mut rov = options(Flavour::ArduSub, "tcp:127.0.0.1:6300".into(), "MANUAL");
     // Down to 4–5 m (the fixes start at 1 m), depth held while the EKF takes the acoustic
-    // fixes as its GPS, then the position hold that is judged.
+    // fixes as its GPS, then the position hold that is judged from 10 s after the switch:
+    // drifting at the current's 0.2 m/s in ALT_HOLD, ArduSub brakes, overshoots by 0.3–0.5 m
+    // and comes back over the first seconds of POSHOLD.
     rov.phases = phases(&[
         "descend:8:0,0,-0.6,0",
         "mode=ALT_HOLD:15:0,0,0,0",
-        "mode=POSHOLD:80:0,0,0,0",
+        "mode=POSHOLD:85:0,0,0,0",
     ]);
     let (ship, rov) = (fly(ship), fly(rov));
     let (rov_flight, rov_text) = rov.join().unwrap();
@@ -284,11 +287,11 @@ acoustic_topside = { vehicle = "ship", lever_arm_m = [0.0, 0.0, 1.0] }
     ));
     rows.push(match rov_flight.phase("mode=POSHOLD") {
         Some((a, b)) => {
-            let (worst, span, depth, _) = held(&rov_truth, a + 5.0, (a + 65.0).min(b));
+            let (worst, span, depth, _) = held(&rov_truth, a + 10.0, (a + 70.0).min(b));
             Row::new(
                 "rov: POSHOLD 60 s within 1 m",
                 worst <= 1.0 && span >= 59.0 && depth > 1.0,
-                format!("within {worst:.2} m of its mean for {span:.0} s, at least {depth:.2} m down, on DVL + the ship's fixes"),
+                format!("within {worst:.2} m of its mean for {span:.0} s from 10 s after the switch, at least {depth:.2} m down, on DVL + the ship's fixes"),
             )
         }
         None => Row::new("rov: POSHOLD 60 s within 1 m", false, format!("not flown: {rov_text}")),

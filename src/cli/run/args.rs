@@ -14,7 +14,7 @@ pub struct RunArgs {
     /// address), on one clock in one sea; open-loop ones follow the clock. Flags given here
     /// (--speedup, --gcs, --no-noise, …) go to every vehicle; each gets its own instance's
     /// ports and ground-station system id 250 + its index.
-    #[arg(long = "world", value_name = "FILE", conflicts_with_all = ["vehicle", "start", "port", "instance", "log", "tlog", "record", "foxglove"])]
+    #[arg(long = "world", value_name = "FILE", conflicts_with_all = ["vehicle", "start", "port", "log", "tlog"])]
     pub world_file: Option<PathBuf>,
     /// With --world: a directory for each vehicle's truth log (NAME.csv), telemetry log
     /// (NAME.tlog) and the world's contacts (contacts.csv).

@@ -13,7 +13,7 @@ mod signing;
 mod status;
 mod telemetry;
 
-pub use args::RunArgs;
+pub use args::{RunArgs, FOXGLOVE_PORT};
 pub use signing::EndpointKeys;
 
 use crate::cli::error::CliError;

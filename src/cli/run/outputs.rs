@@ -72,9 +72,15 @@ impl RunOutputs {
                 SocketAddr::from(([127, 0, 0, 1], FOXGLOVE_PORT + 10 * args.instance))
             })
         });
-        let foxglove = match (live, &args.record) {
-            (None, None) => None,
-            (live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
+        let foxglove = match (
+            args.world.as_ref().and_then(|w| w.view.clone()),
+            live,
+            &args.record,
+        ) {
+            // In a world that is shown: the fleet's scene, under the vehicle's name.
+            (Some(seat), _, _) => Some(FoxgloveView::in_fleet(seat, sim, Default::default())?),
+            (None, None, None) => None,
+            (None, live, record) => Some(FoxgloveView::open(live, record.as_deref(), sim)?),
         };
         let mut listening = Vec::new();
         if let Some(addr) = foxglove.as_ref().and_then(FoxgloveView::live_addr) {
