@@ -380,6 +380,45 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
             "a world needs at least one [[vehicle]] or [[fleet]]",
         ));
     }
+    for (k, v) in f.vehicles.iter().enumerate() {
+        let Some(t) = &v.acoustic_topside else {
+            continue;
+        };
+        let key = format!("vehicle[{k}].acoustic_topside.vehicle");
+        let entry = t.get_ref();
+        let Some(on) = crafts.iter().position(|c| c.name == entry.vehicle) else {
+            return Err(src.at(
+                t,
+                &key,
+                format!(
+                    "`{}`: no vehicle of this world has that name",
+                    entry.vehicle
+                ),
+            ));
+        };
+        if on == k {
+            return Err(src.at(t, &key, "a vehicle cannot carry its own topside array"));
+        }
+        let finite = entry.lever_arm_m.iter().all(|x| x.is_finite())
+            && [
+                entry.gnss_noise_m,
+                entry.gnss_correlation_s,
+                entry.heading_noise_deg,
+                entry.attitude_noise_deg,
+                entry.motion_lag_s,
+                entry.bearing_noise_deg,
+            ]
+            .iter()
+            .all(|x| x.is_finite() && *x >= 0.0);
+        if !finite {
+            return Err(src.at(
+                t,
+                &format!("vehicle[{k}].acoustic_topside"),
+                "the lever arm must be finite and the errors zero or positive",
+            ));
+        }
+        crafts[k].acoustic_topside = Some((on, entry.clone()));
+    }
     Ok(WorldSpec {
         name: f.name.get_ref().clone(),
         path: path.to_path_buf(),

@@ -21,6 +21,8 @@ pub(super) struct Companion {
     reported_malformed: u64,
     refusals: RefusalNotes,
     signed: String,
+    /// Where the acoustic array is, for people: its file's fixed topside, or a vehicle.
+    array: Option<String>,
 }
 
 impl Companion {
@@ -36,9 +38,24 @@ impl Companion {
         let addr = PeerAddr::parse(text).map_err(usage)?;
         let file = |e: String| CliError::Usage(format!("{}: {e}", vehicle_path.display()));
         let mut sensors = SensorSuite::for_vehicle(&sim.vehicle, seed).map_err(file)?;
-        if let (Some(a), Some(t)) = (sensors.acoustic.as_mut(), topside) {
-            a.mount_on(t);
-        }
+        let array = match (sensors.acoustic.as_mut(), topside) {
+            (Some(a), Some(t)) => {
+                let text = format!(
+                    "acoustic array on {} at [{:.2}, {:.2}, {:.2}] m (its GNSS, heading and attitude)",
+                    t.vehicle, t.lever_arm_m.x, t.lever_arm_m.y, t.lever_arm_m.z
+                );
+                a.mount_on(t);
+                Some(text)
+            }
+            (Some(_), None) => sim.vehicle.sensors.acoustic.as_ref().map(|c| {
+                let p = c.topside_ned_m;
+                format!(
+                    "acoustic array fixed at [{:.1}, {:.1}, {:.1}] m NED",
+                    p[0], p[1], p[2]
+                )
+            }),
+            _ => None,
+        };
         let utc_us = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_micros() as u64);
@@ -55,11 +72,15 @@ impl Companion {
             reported_malformed: 0,
             refusals: RefusalNotes::default(),
             signed: signed_text(key),
+            array,
         })
     }
 
     pub fn describe(&self) -> String {
-        format!("{}, {}", self.socket.describe(), self.signed)
+        match &self.array {
+            Some(a) => format!("{}, {}; {a}", self.socket.describe(), self.signed),
+            None => format!("{}, {}", self.socket.describe(), self.signed),
+        }
     }
 
     /// Its socket, if it binds one (udpin, udpout; a TCP client does not).
