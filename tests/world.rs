@@ -13,8 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-#[path = "common/counting.rs"]
-mod counting;
+use common::counting;
 #[global_allocator]
 static GLOBAL: counting::Counting = counting::Counting;
 
@@ -260,8 +259,10 @@ fn scripted_ardupilot(port: u16, rate: u16, seconds: f64) -> std::thread::JoinHa
                 std::thread::sleep(Duration::from_millis(50));
                 continue;
             }
-            match socket.recv_from(&mut buf) {
-                Ok((n, _)) => {
+            // No answer (the simulator not there yet, or holding this vehicle back): the
+            // same frame again, as ArduPilot resends it.
+            if let Ok((n, _)) = socket.recv_from(&mut buf) {
+                {
                     let text = String::from_utf8_lossy(&buf[..n]).to_string();
                     if let Some(t) = text
                         .split("\"timestamp\":")
@@ -273,9 +274,6 @@ fn scripted_ardupilot(port: u16, rate: u16, seconds: f64) -> std::thread::JoinHa
                     }
                     count += 1;
                 }
-                // No answer (the simulator not there yet, or holding this vehicle back):
-                // the same frame again, as ArduPilot resends it.
-                Err(_) => {}
             }
         }
         stamps
