@@ -239,11 +239,17 @@ fn a_fleet_at_rest_in_calm_water_stays_at_rest_and_its_step_allocates_nothing() 
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// A scripted ArduPilot: servo frames at `rate` Hz of its own clock, each answered before the
-/// next (lockstep), for `seconds` of wall time; then silent. Returns the state timestamps it
-/// was sent.
-fn scripted_ardupilot(port: u16, rate: u16, seconds: f64) -> std::thread::JoinHandle<Vec<f64>> {
+/// A scripted ArduPilot: from `boot` seconds on, servo frames at `rate` Hz of its own clock,
+/// each answered before the next (lockstep), until `seconds` of wall time; then silent.
+/// Returns the state timestamps it was sent, with when each came.
+fn scripted_ardupilot(
+    port: u16,
+    rate: u16,
+    boot: f64,
+    seconds: f64,
+) -> std::thread::JoinHandle<Vec<(Instant, f64)>> {
     std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs_f64(boot));
         let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
         socket
             .set_read_timeout(Some(Duration::from_millis(200)))
@@ -253,7 +259,7 @@ fn scripted_ardupilot(port: u16, rate: u16, seconds: f64) -> std::thread::JoinHa
         let mut stamps = Vec::new();
         let started = Instant::now();
         let mut count = 0u32;
-        while started.elapsed().as_secs_f64() < seconds {
+        while started.elapsed().as_secs_f64() + boot < seconds {
             let packet = encode_servo_packet(rate, count, &[1500; 16]);
             if socket.send_to(&packet, &target).is_err() {
                 std::thread::sleep(Duration::from_millis(50));
@@ -270,7 +276,7 @@ fn scripted_ardupilot(port: u16, rate: u16, seconds: f64) -> std::thread::JoinHa
                         .and_then(|r| r.split(',').next())
                         .and_then(|v| v.parse::<f64>().ok())
                     {
-                        stamps.push(t);
+                        stamps.push((Instant::now(), t));
                     }
                     count += 1;
                 }
@@ -300,14 +306,16 @@ fn two_scripted_ardupilots_share_one_clock_and_a_silent_one_holds_no_one_back() 
         .arg(&world)
         .arg("--out")
         .arg(&out)
-        .args(["--exit-after", "9"])
+        .args(["--exit-after", "10"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // The fast one at 1200 Hz for 8 s; the slow one at 400 Hz, silent after 3 s.
-    let fast = scripted_ardupilot(port_for_instance(a), 1200, 8.0);
-    let slow = scripted_ardupilot(port_for_instance(b), 400, 3.0);
+    // The fast one at 1200 Hz for 9 s; the slow one at 400 Hz, booting 2.5 s later (longer
+    // than a silence that freezes: the world's clock waits for it all the same) and silent
+    // after 5.5 s.
+    let fast = scripted_ardupilot(port_for_instance(a), 1200, 0.0, 9.0);
+    let slow = scripted_ardupilot(port_for_instance(b), 400, 2.5, 5.5);
     let (fast, slow) = (fast.join().unwrap(), slow.join().unwrap());
     let deadline = Instant::now() + Duration::from_secs(20);
     let status = loop {
@@ -336,8 +344,19 @@ fn two_scripted_ardupilots_share_one_clock_and_a_silent_one_holds_no_one_back() 
         .unwrap_or_else(|| panic!("{stderr}"));
     assert!(clock.contains("less than its own frame"), "{clock}");
     // The slow one's last time, and the fast one's going on past it once the slow one froze.
-    let slow_end = *slow.last().unwrap();
-    let fast_end = *fast.last().unwrap();
+    let slow_end = slow.last().unwrap().1;
+    let fast_end = fast.last().unwrap().1;
+    // Until the slow one came, the fast one was held at its first frame.
+    let slow_came = slow[0].0;
+    let fast_before = fast
+        .iter()
+        .filter(|(at, _)| *at < slow_came)
+        .map(|(_, t)| *t)
+        .fold(0.0, f64::max);
+    assert!(
+        fast_before <= 1.0 / 1200.0 + 1e-6,
+        "the fast one ran to {fast_before} s before the slow one came"
+    );
     assert!(slow_end > 0.1, "the slow one stepped: {slow_end}");
     assert!(
         fast_end > slow_end + 1.0,
@@ -351,7 +370,7 @@ fn two_scripted_ardupilots_share_one_clock_and_a_silent_one_holds_no_one_back() 
     // moment the slow one's last reply went out was within a frame of it.
     let fast_at_freeze = fast
         .iter()
-        .copied()
+        .map(|(_, t)| *t)
         .filter(|t| *t <= slow_end + 0.0026)
         .fold(0.0, f64::max);
     assert!(

@@ -283,6 +283,7 @@ pub(crate) struct WorldStatus {
     events_told: usize,
     live: Vec<bool>,
     joined: Vec<bool>,
+    awaited: Vec<bool>,
     contacts: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
 }
 
@@ -313,6 +314,7 @@ impl WorldStatus {
             events_told: 0,
             live: Vec::new(),
             joined: Vec::new(),
+            awaited: Vec::new(),
             contacts,
         })
     }
@@ -361,8 +363,25 @@ impl WorldStatus {
         if self.live.len() != members.len() {
             self.live = vec![false; members.len()];
             self.joined = vec![false; members.len()];
+            self.awaited = vec![false; members.len()];
         }
         for (k, m) in members.iter().enumerate() {
+            if m.awaited != self.awaited[k] {
+                self.awaited[k] = m.awaited;
+                if m.awaited {
+                    self.line(&format!(
+                        "{}: the world's clock waits at t = 0 for its autopilot's first frame (up to {} s)",
+                        m.name,
+                        crate::world::shared::START_WAIT.as_secs()
+                    ));
+                } else if !m.joined {
+                    self.line(&format!(
+                        "{}: no autopilot within {} s: the world goes on without it (if it comes, the others wait while it catches up)",
+                        m.name,
+                        crate::world::shared::START_WAIT.as_secs()
+                    ));
+                }
+            }
             if m.joined && !self.joined[k] {
                 self.joined[k] = true;
                 self.live[k] = m.live;

@@ -9,6 +9,12 @@
 //! and stops holding the others once it has not stepped for [`SILENT_AFTER`]: an autopilot
 //! that stopped sending freezes its own vehicle and no one else's.
 //!
+//! **The start.** Autopilots boot at their own pace (ArduSub's first frame comes in a second,
+//! PX4's in several), and one that came late would join a world already ahead of it. So from
+//! the first vehicle's first step, every linked vehicle not yet there counts as live at t = 0
+//! for up to [`START_WAIT`]: the clock starts when all are there. One that comes later still
+//! joins behind, and the others wait while it catches up.
+//!
 //! **Contact.** Each vehicle, before its step, meets the others where they last were (at most
 //! a frame apart in time): its own side of each pair's force, held over the step. The events
 //! of a pair are kept by its lower-numbered vehicle.
@@ -23,6 +29,9 @@ use std::time::{Duration, Instant};
 
 /// A vehicle that has not stepped for this long holds no one back.
 pub const SILENT_AFTER: Duration = Duration::from_secs(2);
+
+/// How long the world holds its clock at the start for a linked vehicle's first frame.
+pub const START_WAIT: Duration = Duration::from_secs(30);
 
 /// How often a waiting vehicle looks again at who is silent.
 const RECHECK: Duration = Duration::from_millis(100);
@@ -41,6 +50,10 @@ struct Member {
     /// Inside `before_step`, waiting for leave: not silent.
     waiting: bool,
     last_step: Instant,
+    /// When it last came on the clock (joined, or stepped again after a silence).
+    live_from: Instant,
+    /// When its current step began (it left the wait).
+    step_began: Instant,
     /// Open loop: it follows the clock, stepping only while some vehicle with an autopilot
     /// is live (else it would run ahead of a world whose autopilots are still booting).
     follower: bool,
@@ -51,8 +64,22 @@ struct Member {
 }
 
 impl Member {
-    fn live(&self, now: Instant) -> bool {
-        self.joined && (self.waiting || now.duration_since(self.last_step) < SILENT_AFTER)
+    /// Holds the others back: stepping, or (not yet there) awaited at the start.
+    fn live(&self, now: Instant, started: Start) -> bool {
+        if self.joined {
+            self.waiting || now.duration_since(self.last_step) < SILENT_AFTER
+        } else {
+            self.awaited(now, started)
+        }
+    }
+
+    /// A linked vehicle whose autopilot has not come yet, inside the start's wait.
+    fn awaited(&self, now: Instant, started: Start) -> bool {
+        !self.joined
+            && !self.follower
+            && started
+                .at
+                .is_some_and(|t| now.duration_since(t) < started.wait)
     }
 
     fn contact_body(&self) -> Body {
@@ -78,9 +105,17 @@ pub struct Skew {
     pub steps_together: u64,
 }
 
+/// The start's wait: from the first vehicle's first step, for so long.
+#[derive(Debug, Clone, Copy)]
+struct Start {
+    at: Option<Instant>,
+    wait: Duration,
+}
+
 #[derive(Debug)]
 struct State {
     members: Vec<Member>,
+    started: Start,
     events: Vec<ContactEvent>,
     skew: Skew,
 }
@@ -155,6 +190,8 @@ pub struct MemberStatus {
     pub time_us: u64,
     pub joined: bool,
     pub live: bool,
+    /// Not there yet, and the world holds its clock for it.
+    pub awaited: bool,
     pub position_ned: Vector3<f64>,
 }
 
@@ -175,6 +212,8 @@ impl SharedWorld {
                 joined: false,
                 waiting: false,
                 last_step: now,
+                live_from: now,
+                step_began: now,
                 frame_us: 0,
                 touching: Vec::new(),
             })
@@ -182,6 +221,10 @@ impl SharedWorld {
         Arc::new(SharedWorld {
             state: Mutex::new(State {
                 members,
+                started: Start {
+                    at: None,
+                    wait: START_WAIT,
+                },
                 events: Vec::new(),
                 skew: Skew::default(),
             }),
@@ -212,6 +255,11 @@ impl SharedWorld {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// How long the start waits for the linked vehicles not yet there ([`START_WAIT`]).
+    pub fn set_start_wait(&self, wait: Duration) {
+        self.lock().started.wait = wait;
+    }
+
     /// No one waits any more: the run is ending.
     pub fn stop(&self) {
         self.stopping.store(true, Ordering::Release);
@@ -233,14 +281,15 @@ impl SharedWorld {
 
     pub fn status(&self) -> Vec<MemberStatus> {
         let now = Instant::now();
-        self.lock()
-            .members
+        let s = self.lock();
+        s.members
             .iter()
             .map(|m| MemberStatus {
                 name: m.name.clone(),
                 time_us: m.time_us,
                 joined: m.joined,
-                live: m.live(now),
+                live: m.live(now, s.started),
+                awaited: m.awaited(now, s.started),
                 position_ned: m.body.position_ned,
             })
             .collect()
@@ -261,6 +310,11 @@ impl crate::sim::Surroundings for Place {
         let w = &self.world;
         let i = self.index;
         let mut s = w.lock();
+        let now = Instant::now();
+        s.started.at.get_or_insert(now);
+        if !s.members[i].live(now, s.started) || !s.members[i].joined {
+            s.members[i].live_from = now;
+        }
         s.members[i].joined = true;
         s.members[i].waiting = true;
         s.members[i].body = *body;
@@ -269,13 +323,16 @@ impl crate::sim::Surroundings for Place {
                 break;
             }
             let now = Instant::now();
+            let started = s.started;
             let behind = s
                 .members
                 .iter()
                 .enumerate()
-                .any(|(j, m)| j != i && m.live(now) && m.time_us < from_us);
-            let led =
-                !s.members[i].follower || s.members.iter().any(|m| !m.follower && m.live(now));
+                .any(|(j, m)| j != i && m.live(now, started) && m.time_us < from_us);
+            let led = !s.members[i].follower
+                || s.members
+                    .iter()
+                    .any(|m| !m.follower && m.live(now, started));
             if !behind && led {
                 break;
             }
@@ -288,7 +345,11 @@ impl crate::sim::Surroundings for Place {
         let State {
             members, events, ..
         } = &mut *s;
+        // Live through its step, however long the machine takes over it.
+        let now = Instant::now();
         members[i].waiting = false;
+        members[i].last_step = now;
+        members[i].step_began = now;
         members[i].frame_us = to_us - from_us;
         let me = members[i].contact_body();
         let mut wrench = Vector6::zeros();
@@ -341,22 +402,35 @@ impl crate::sim::Surroundings for Place {
         let i = self.index;
         let mut s = w.lock();
         let now = Instant::now();
-        let State { members, skew, .. } = &mut *s;
+        let State {
+            members,
+            skew,
+            started,
+            ..
+        } = &mut *s;
+        let started = *started;
         let m = &mut members[i];
         m.time_us = time_us;
         m.body = *body;
         m.placed = true;
         m.last_step = now;
-        // The clock's record is of the run, not of its end (the stop lets everyone go).
+        // The clock's record is of the run, not of its end (the stop lets everyone go), and of
+        // the vehicles live through this whole step: one that joined late or came back from a
+        // silence meanwhile is behind by its absence, not by the clock, and the others wait
+        // for it from their next step.
         if m.joined && !w.stopping.load(Ordering::Acquire) {
-            let frame = m.frame_us;
-            let live: Vec<u64> = members
+            let (frame, began) = (m.frame_us, m.step_began);
+            let mut together = 0;
+            let mut slowest = time_us;
+            for m in members
                 .iter()
-                .filter(|m| m.live(now))
-                .map(|m| m.time_us)
-                .collect();
-            if live.len() >= 2 {
-                let lead = time_us.saturating_sub(*live.iter().min().unwrap_or(&time_us));
+                .filter(|m| m.live(now, started) && m.live_from <= began)
+            {
+                together += 1;
+                slowest = slowest.min(m.time_us);
+            }
+            if together >= 2 {
+                let lead = time_us.saturating_sub(slowest);
                 skew.steps_together += 1;
                 skew.max_lead_us = skew.max_lead_us.max(lead);
                 let over = lead as i64 - frame as i64;
@@ -431,6 +505,63 @@ mod tests {
             "{waited:?}"
         );
         assert!(!w.status()[1].live);
+        a.after_step(30_000, &at(0.0));
+        // b comes back while a is inside a step: it is behind by its silence, not by the
+        // clock (the record leaves it out), and a waits for it from its next step on.
+        a.before_step(30_000, 40_000, &at(0.0));
+        b.before_step(12_000, 16_000, &at(50.0));
+        b.after_step(16_000, &at(50.0));
+        a.after_step(40_000, &at(0.0));
+        assert!(w.skew().max_over_frame_us <= 0, "{:?}", w.skew());
+        let waiter = {
+            let a = a.clone();
+            std::thread::spawn(move || a.before_step(40_000, 50_000, &at(0.0)))
+        };
+        std::thread::sleep(Duration::from_millis(200));
+        assert!(!waiter.is_finished(), "a stepped past b, who is back");
+        for k in 0..6 {
+            b.before_step(16_000 + k * 4_000, 20_000 + k * 4_000, &at(50.0));
+            b.after_step(20_000 + k * 4_000, &at(50.0));
+        }
+        waiter.join().unwrap();
+    }
+
+    #[test]
+    fn the_clock_starts_when_every_linked_vehicle_is_there_or_the_wait_is_over() {
+        let w = SharedWorld::new(
+            vec![entrant("early"), entrant("late"), entrant("absent")],
+            0.01,
+        );
+        w.set_start_wait(Duration::from_millis(600));
+        let (early, late) = (w.place(0), w.place(1));
+        // The early one takes its first frame, then is held at it for the others.
+        early.before_step(0, 10_000, &at(0.0));
+        early.after_step(10_000, &at(0.0));
+        let waiter = {
+            let early = early.clone();
+            std::thread::spawn(move || {
+                let t = Instant::now();
+                early.before_step(10_000, 20_000, &at(0.0));
+                t.elapsed()
+            })
+        };
+        std::thread::sleep(Duration::from_millis(200));
+        assert!(!waiter.is_finished(), "it stepped before the others came");
+        assert!(w.status()[1].awaited && w.status()[2].awaited);
+        // The late one comes and catches up; the absent one never does: after the wait,
+        // the clock goes on without it.
+        late.before_step(0, 10_000, &at(50.0));
+        late.after_step(10_000, &at(50.0));
+        let waited = waiter.join().unwrap();
+        assert!(
+            waited >= Duration::from_millis(300) && waited < Duration::from_secs(2),
+            "{waited:?}"
+        );
+        early.after_step(20_000, &at(0.0));
+        let status = w.status();
+        assert!(!status[2].awaited && !status[2].live && !status[2].joined);
+        let skew = w.skew();
+        assert!(skew.max_over_frame_us <= 0, "{skew:?}");
     }
 
     #[test]
