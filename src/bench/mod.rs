@@ -7,6 +7,7 @@
 
 pub mod floor;
 pub mod loopback;
+pub mod swarm;
 
 use crate::link::ardupilot::ArduPilotThread;
 use crate::link::hil::HilSession;

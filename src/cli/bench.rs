@@ -25,9 +25,30 @@ pub struct BenchArgs {
     /// Round trips to time on each link and its floor over loopback (0 to skip).
     #[arg(long, default_value_t = 20_000)]
     pub frames: u32,
+    /// Instead: the swarm table, for these counts of Otters (1,10,100,1000) in Hs 2 m, Tp 8 s,
+    /// wind 10 m/s, each count by each --components and --threads: µs per vehicle-step,
+    /// vehicle-steps per second, simulated seconds per wall second, resident memory.
+    #[arg(long, value_name = "N,N,…", value_delimiter = ',')]
+    pub swarm: Vec<usize>,
+    /// With --swarm: the wave components (ASVLite's counts are odd: 15, 101, 261).
+    #[arg(long, value_name = "C,C,…", value_delimiter = ',', default_values_t = [15, 101, 261])]
+    pub components: Vec<usize>,
+    /// With --swarm: the threads to step on (each row once per count).
+    #[arg(long, value_name = "T,T,…", value_delimiter = ',', default_values_t = [1, 2])]
+    pub threads: Vec<usize>,
+    /// With --swarm: vehicle-steps per row (its simulated time is this over the count and
+    /// the rate of steps).
+    #[arg(long, default_value_t = 2_000_000)]
+    pub vehicle_steps: u64,
+    /// With --swarm: the step (s); 0.04 is ASVLite's, fixed in its code.
+    #[arg(long, default_value_t = 0.04)]
+    pub swarm_dt: f64,
 }
 
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
+    if !args.swarm.is_empty() {
+        return swarm_table(&args);
+    }
     let mut files = args.vehicles.clone();
     if files.is_empty() {
         let dir = PathBuf::from("params/vehicles");
@@ -59,6 +80,79 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             .unwrap_or(&files[0]);
         round_trips(path, args.frames)?;
     }
+    Ok(())
+}
+
+/// This process's resident memory (MB), from /proc.
+fn resident_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmRSS:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// `bench --swarm`: one world per (count, components), stepped on each number of threads
+/// from the same start (the same bits whatever the threads: the digest says so).
+fn swarm_table(args: &BenchArgs) -> Result<(), CliError> {
+    if cfg!(debug_assertions) {
+        println!("note: a debug build; `cargo run --release -- bench --swarm …` for numbers worth comparing");
+    }
+    if !(args.swarm_dt.is_finite() && args.swarm_dt > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--swarm-dt {}: must be positive",
+            args.swarm_dt
+        )));
+    }
+    let dt_us = ((args.swarm_dt * 1e6).round() as u64).max(1);
+    println!(
+        "{:>6} {:>5} {:>3} {:>9} {:>9} {:>14} {:>17} {:>12} {:>10} {:>10}  digest",
+        "N",
+        "comp",
+        "thr",
+        "sim s",
+        "wall s",
+        "µs/veh-step",
+        "veh-steps/s",
+        "× real time",
+        "RSS MB",
+        "RSS end"
+    );
+    for &n in &args.swarm {
+        for &c in &args.components {
+            let steps = (args.vehicle_steps / n.max(1) as u64).max(10);
+            let end_us = steps * dt_us;
+            for &t in &args.threads {
+                let mut world = crate::bench::swarm::swarm(n.max(1), c.max(1), dt_us)?;
+                // A tenth of the run first, untimed: caches, pages, the contacts' buffers.
+                let warm = (end_us / 10).max(dt_us);
+                world.run_to(warm, t, |_| true);
+                let rss = resident_mb();
+                let start = std::time::Instant::now();
+                world.run_to(warm + end_us, t, |_| true);
+                let wall = start.elapsed().as_secs_f64();
+                let vs = steps as f64 * n as f64;
+                println!(
+                    "{:>6} {:>5} {:>3} {:>9.1} {:>9.2} {:>14.3} {:>17.0} {:>12.1} {:>10.1} {:>10.1}  {:016x}",
+                    n,
+                    c,
+                    t,
+                    end_us as f64 * 1e-6,
+                    wall,
+                    wall * 1e6 / vs,
+                    vs / wall,
+                    end_us as f64 * 1e-6 / wall,
+                    rss,
+                    resident_mb(),
+                    world.digest()
+                );
+            }
+        }
+    }
+    println!("(Otters at half thrust, 25 m apart, JONSWAP Hs 2 m Tp 8 s from 270° with the components given, wind 10 m/s gusting 1.5 m/s; step {} ms)", dt_us as f64 * 1e-3);
     Ok(())
 }
 
