@@ -24,8 +24,9 @@ pub struct SimulateArgs {
     /// --record FILE.mcap records every vehicle in one scene, each under its name.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["vehicle", "start", "current", "force", "torque", "fault"])]
     pub world: Option<PathBuf>,
-    /// With --world: the threads the vehicles are stepped on (default: one per core). The
-    /// trajectories are the same bit for bit whatever the number.
+    /// With --world: the threads the vehicles are stepped on (default: one per core when a
+    /// step is long enough to be worth sharing, else one). The trajectories are the same bit
+    /// for bit whatever the number.
     #[arg(long, requires = "world")]
     pub threads: Option<usize>,
     /// Simulated time to run (s).

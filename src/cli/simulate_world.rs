@@ -1,6 +1,6 @@
 //! `marine-sitl simulate --world FILE`: a world of vehicles open loop, as fast as possible, on
-//! as many threads as there are cores (`crate::world` steps them; this reads the flags, writes
-//! the files and says how it went).
+//! one thread or one per core, whichever a step's work is worth (`crate::world` steps them;
+//! this reads the flags, writes the files and says how it went).
 
 use super::error::CliError;
 use super::simulate::{divide_step, SimulateArgs};
@@ -10,6 +10,9 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Steps timed on one thread to choose how many to run on, when `--threads` is not given.
+const PROBE_STEPS: u64 = 8;
 
 /// `--set NAME.ACTUATOR=VALUE[@T0:T1]` onto the named vehicle's (or, for `*`, every
 /// vehicle's) commands.
@@ -164,36 +167,12 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
         // Rows fall on steps' ends.
         world.set_step(divide_step(world.dt_us, every_us));
     }
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
     let files_used = {
         let mut f: Vec<&Path> = spec.crafts.iter().map(|c| c.file.as_path()).collect();
         f.sort();
         f.dedup();
         f.len()
     };
-    eprintln!(
-        "simulate: world {} ({}): {} vehicles from {} file{}, {}, step {} on {} thread{}",
-        world.name,
-        path.display(),
-        world.crafts.len(),
-        files_used,
-        if files_used == 1 { "" } else { "s" },
-        if sea.is_calm() {
-            "calm".to_string()
-        } else {
-            sea.describe()
-        },
-        crate::stability::step_text(world.dt_us),
-        threads.min(world.crafts.len()),
-        if threads.min(world.crafts.len()) == 1 {
-            ""
-        } else {
-            "s"
-        }
-    );
     let mut files = match &args.out {
         Some(dir) => Some(Files::create(dir, &world, every_us)?),
         None => None,
@@ -242,7 +221,8 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
     }
     let started = Instant::now();
     let mut steps = 0u64;
-    world.run_to(end_us, threads, |w| {
+    let stopped = std::cell::Cell::new(false);
+    let mut on_step = |w: &World| {
         steps += 1;
         for e in &w.events[said..] {
             if let Some(f) = fleet.as_mut() {
@@ -265,14 +245,54 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
         if let Some(f) = files.as_mut() {
             if let Err(e) = f.write(w) {
                 io_error = Some(e);
+                stopped.set(true);
                 return false;
             }
         }
         for (v, c) in views.iter_mut().zip(&w.crafts) {
             v.publish(&c.sim);
         }
-        w.blown_up().is_none()
-    });
+        stopped.set(w.blown_up().is_some());
+        !stopped.get()
+    };
+    let threads = match args.threads {
+        Some(t) => t.max(1),
+        None => {
+            // Worth more threads only if a step's work pays for their two barriers a step:
+            // time a few steps on one (the bits are the same on any number).
+            let probe = PROBE_STEPS.min(end_us.div_ceil(world.dt_us.max(1)));
+            let t = Instant::now();
+            let from = world.time_us;
+            world.run_to(from + probe * world.dt_us, 1, &mut on_step);
+            let per_step_us = t.elapsed().as_secs_f64() * 1e6 / probe.max(1) as f64;
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            crate::world::threads_worth(per_step_us, cores)
+        }
+    };
+    eprintln!(
+        "simulate: world {} ({}): {} vehicles from {} file{}, {}, step {} on {} thread{}",
+        world.name,
+        path.display(),
+        world.crafts.len(),
+        files_used,
+        if files_used == 1 { "" } else { "s" },
+        if sea.is_calm() {
+            "calm".to_string()
+        } else {
+            sea.describe()
+        },
+        crate::stability::step_text(world.dt_us),
+        threads.min(world.crafts.len()),
+        if threads.min(world.crafts.len()) == 1 {
+            ""
+        } else {
+            "s"
+        }
+    );
+    if !stopped.get() {
+        world.run_to(end_us, threads, &mut on_step);
+    }
+    drop(on_step);
     let elapsed = started.elapsed().as_secs_f64();
     let rss_after = resident_mb();
     if let Some(source) = io_error {

@@ -404,6 +404,21 @@ impl World {
     }
 }
 
+/// A step's work (µs on one thread) below which more threads cost more than they save: each
+/// step meets them at two barriers, tens of µs of wake-ups on a 2-core VM (`bench --swarm`:
+/// 100 Otters in 15 wave components, 130 µs a step, ran slower on two threads; in 101, 300
+/// µs a step, 30 % faster).
+pub const THREADS_PAY_FROM_US: f64 = 200.0;
+
+/// How many of `cores` threads to step a world on whose step takes `step_us` on one.
+pub fn threads_worth(step_us: f64, cores: usize) -> usize {
+    if step_us < THREADS_PAY_FROM_US {
+        1
+    } else {
+        cores.max(1)
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
     #[error(transparent)]
