@@ -292,7 +292,6 @@ pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
     if !stopped.get() {
         world.run_to(end_us, threads, &mut on_step);
     }
-    drop(on_step);
     let elapsed = started.elapsed().as_secs_f64();
     let rss_after = resident_mb();
     if let Some(source) = io_error {
