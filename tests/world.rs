@@ -120,6 +120,48 @@ fn a_fleet_is_laid_out_as_asked_and_the_same_seed_lays_it_out_the_same() {
     ))
     .unwrap();
     assert_ne!(a.crafts[0].start, other.crafts[0].start);
+    // A random layout with a spacing keeps its members that far apart, or says it cannot.
+    let spaced = file::read(&write(
+        &d,
+        "r4.toml",
+        &random.replace("seed = 4", "seed = 4\nspacing_m = 12.0"),
+    ))
+    .unwrap();
+    for (i, x) in spaced.crafts.iter().enumerate() {
+        for y in &spaced.crafts[i + 1..] {
+            let (p, q) = (x.start.unwrap(), y.start.unwrap());
+            assert!((p.north - q.north).hypot(p.east - q.east) >= 12.0);
+        }
+    }
+    let crowded = write(
+        &d,
+        "r5.toml",
+        &random.replace("seed = 4", "seed = 4\nspacing_m = 40.0"),
+    );
+    let e = file::read(&crowded).unwrap_err().to_string();
+    assert!(
+        e.contains(":7: fleet[0].area_m: 50 vehicles 40 m apart do not fit in 200 × 100 m"),
+        "{e}"
+    );
+    // Hulls that start inside each other are refused, by name, before anything steps.
+    let overlapping = write(
+        &d,
+        "overlap.toml",
+        "name = \"o\"\n[[vehicle]]\nname = \"a\"\nfile = \"otter\"\n[[vehicle]]\nname = \"b\"\nfile = \"otter\"\nstart = \"1,0,0\"\n",
+    );
+    for (command, end) in [("simulate", "--duration"), ("run", "--exit-after")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_marine-sitl"))
+            .args([command, end, "1", "--world"])
+            .arg(&overlapping)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{command}: {err}");
+        assert!(
+            err.contains("a and b start 500 mm into each other"),
+            "{command}: {err}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -129,7 +171,7 @@ fn swarm_digest(threads: usize) -> u64 {
     let p = write(
         &d,
         "swarm.toml",
-        "name = \"s\"\nscenario = \"sea_state_3_boats\"\n[[fleet]]\nname = \"b\"\nfile = \"otter\"\ncount = 24\nlayout = \"random\"\narea_m = [60.0, 60.0]\nset = [\"port=0.6\", \"starboard=0.4@5:15\"]\n",
+        "name = \"s\"\nscenario = \"sea_state_3_boats\"\n[[fleet]]\nname = \"b\"\nfile = \"otter\"\ncount = 24\nlayout = \"random\"\narea_m = [60.0, 60.0]\nspacing_m = 4.0\nset = [\"port=0.6\", \"starboard=0.4@5:15\"]\n",
     );
     let mut w = world_of(&p, None);
     w.run_to(20_000_000, threads, |_| true);

@@ -65,6 +65,22 @@ impl WorldPlan {
             }
             vehicles.push(v);
         }
+        let mut placed = vehicles.clone();
+        for (v, c) in placed.iter_mut().zip(&spec.crafts) {
+            if let Some(s) = &c.start {
+                v.place(s).map_err(|e| {
+                    CliError::Usage(format!("{}: {}: {e}", spec.path.display(), c.name))
+                })?;
+            }
+        }
+        let named: Vec<(&str, &crate::Vehicle)> = spec
+            .crafts
+            .iter()
+            .zip(&placed)
+            .map(|(c, v)| (c.name.as_str(), v))
+            .collect();
+        crate::world::check_starts_apart(&spec.path, &named)
+            .map_err(|e| CliError::Usage(e.to_string()))?;
         let entrants = spec
             .crafts
             .iter()

@@ -111,7 +111,8 @@ pub struct FleetEntry {
     pub name: Spanned<String>,
     pub file: Spanned<String>,
     pub count: Spanned<usize>,
-    /// `grid` (rows along east, `spacing_m` apart) or `random` (uniform in `area_m`).
+    /// `grid` (rows along east, `spacing_m` apart) or `random` (uniform in `area_m`, at least
+    /// `spacing_m` apart if given).
     pub layout: Spanned<String>,
     pub spacing_m: Option<Spanned<f64>>,
     /// North and east extent of the random layout (m), from `origin_ne_m`.
@@ -131,6 +132,9 @@ pub struct FleetEntry {
 fn one() -> u64 {
     1
 }
+
+/// Draws for one member of a random layout before its area is called too small.
+const RANDOM_TRIES: u32 = 10_000;
 
 /// How a vehicle of the world is driven.
 #[derive(Debug, Clone, PartialEq)]
@@ -331,17 +335,46 @@ pub fn read(path: &Path) -> Result<WorldSpec, ConfigError> {
                 if !(an.is_finite() && ae.is_finite() && an > 0.0 && ae > 0.0) {
                     return Err(src.at(a, &key("area_m"), "must be two positive extents"));
                 }
+                // spacing_m, if given, is the least distance between members: draws nearer
+                // than that to one already placed are drawn again.
+                let least = match &fl.spacing_m {
+                    Some(sp) if !(sp.get_ref().is_finite() && *sp.get_ref() >= 0.0) => {
+                        return Err(src.at(sp, &key("spacing_m"), "must be 0 or more"));
+                    }
+                    Some(sp) => *sp.get_ref(),
+                    None => 0.0,
+                };
                 let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(fl.seed);
-                (0..n)
-                    .map(|_| {
+                let mut placed: Vec<(f64, f64, f64)> = Vec::with_capacity(n);
+                while placed.len() < n {
+                    let mut tries = 0;
+                    let (north, east) = loop {
                         let north = fl.origin_ne_m[0] + rng.random::<f64>() * an;
                         let east = fl.origin_ne_m[1] + rng.random::<f64>() * ae;
-                        let heading = fl
-                            .heading_deg
-                            .unwrap_or_else(|| rng.random::<f64>() * 360.0);
-                        (north, east, heading)
-                    })
-                    .collect()
+                        if placed
+                            .iter()
+                            .all(|(pn, pe, _)| (pn - north).hypot(pe - east) >= least)
+                        {
+                            break (north, east);
+                        }
+                        tries += 1;
+                        if tries == RANDOM_TRIES {
+                            return Err(src.at(
+                                a,
+                                &key("area_m"),
+                                format!(
+                                    "{n} vehicles {least} m apart do not fit in {an} × {ae} m (placed {} of them)",
+                                    placed.len()
+                                ),
+                            ));
+                        }
+                    };
+                    let heading = fl
+                        .heading_deg
+                        .unwrap_or_else(|| rng.random::<f64>() * 360.0);
+                    placed.push((north, east, heading));
+                }
+                placed
             }
             other => {
                 return Err(src.at(

@@ -50,6 +50,60 @@ pub fn contact_mass(vehicle: &crate::Vehicle) -> f64 {
     }
 }
 
+/// Refuses hulls that overlap where they start: they would be flung apart at the first step
+/// by a contact force the user never meant. `crafts`: each vehicle's name and its file placed
+/// at its start.
+pub fn check_starts_apart(
+    path: &std::path::Path,
+    crafts: &[(&str, &crate::Vehicle)],
+) -> Result<(), WorldError> {
+    let bodies: Vec<Body> = crafts
+        .iter()
+        .map(|(_, v)| Body {
+            centre: v.initial.position_ned,
+            rotation: crate::math::quat_to_matrix(&v.initial.attitude),
+            half: crate::hull::Hull::of(v).size / 2.0,
+            velocity: nalgebra::Vector3::zeros(),
+            rates_body: nalgebra::Vector3::zeros(),
+            mass: contact_mass(v),
+        })
+        .collect();
+    // Sorted along north, as the contacts' sweep: a thousand vehicles take a millisecond.
+    let mut order: Vec<usize> = (0..bodies.len()).collect();
+    order.sort_by(|&a, &b| bodies[a].centre.x.total_cmp(&bodies[b].centre.x));
+    for (k, &i) in order.iter().enumerate() {
+        let reach_i = bodies[i].half.norm();
+        for &j in &order[k + 1..] {
+            let reach = reach_i + bodies[j].half.norm();
+            if bodies[j].centre.x - bodies[i].centre.x > reach {
+                break;
+            }
+            if (bodies[j].centre - bodies[i].centre).norm() > reach {
+                continue;
+            }
+            if let Some((depth, _, _)) = contact::overlap(&bodies[i], &bodies[j]) {
+                let (a, b) = if i < j { (i, j) } else { (j, i) };
+                return Err(WorldError::Usage(format!(
+                    "{}: {} and {} start {:.0} mm into each other (NED {} at {} m, {} at {} m): start them apart",
+                    path.display(),
+                    crafts[a].0,
+                    crafts[b].0,
+                    depth * 1e3,
+                    crafts[a].0,
+                    ned_text(&bodies[a].centre),
+                    crafts[b].0,
+                    ned_text(&bodies[b].centre),
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn ned_text(p: &nalgebra::Vector3<f64>) -> String {
+    format!("{:.2},{:.2},{:.2}", p.x, p.y, p.z)
+}
+
 impl Craft {
     fn body(&self) -> Body {
         let s = &self.sim.state.body;
@@ -182,6 +236,11 @@ impl World {
                 link: c.link.clone(),
             });
         }
+        let placed: Vec<(&str, &crate::Vehicle)> = crafts
+            .iter()
+            .map(|c| (c.name.as_str(), &c.sim.vehicle))
+            .collect();
+        check_starts_apart(&spec.path, &placed)?;
         let dt_us = dt_us.unwrap_or(recommended).max(1);
         for c in &mut crafts {
             c.sim.dt_us = dt_us;
