@@ -4,13 +4,13 @@
 use crate::actuators::{ActuatorKind, PerActuator, MAX_ACTUATORS};
 use crate::blow_up::{check_state, BlowUp};
 use crate::faults::FaultPlan;
-use crate::math::{quat_to_matrix, Euler};
+use crate::math::quat_to_matrix;
 use crate::physics::integrator::{rk4_advance, rk4_stages, Integrable, Rk4Step};
 use crate::physics::BodyState;
 use crate::sea::{LocalSea, Sea, SeaSpec};
 use crate::tether_run::{TetherRun, WinchWindow};
 use crate::vehicle::{Drive, Dynamics, SimDerivative, SimState, StepThrust, Vehicle};
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 
 /// Default physics step (µs): 1 kHz.
 pub const DEFAULT_DT_US: u64 = 1000;
@@ -24,22 +24,9 @@ pub struct InputStats {
     pub commands_not_finite: u64,
 }
 
-/// What the outside world can observe of the vehicle at one instant (truth, no noise).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Kinematics {
-    pub time_us: u64,
-    pub position_ned: Vector3<f64>,
-    pub attitude: UnitQuaternion<f64>,
-    pub euler: Euler,
-    pub velocity_ned: Vector3<f64>,
-    pub velocity_body: Vector3<f64>,
-    pub rates_body: Vector3<f64>,
-    /// Acceleration of CO in the inertial frame, body axes (m/s²).
-    pub acceleration_body: Vector3<f64>,
-    /// What an accelerometer at CO reads: acceleration minus gravity, body axes (m/s²).
-    pub specific_force_body: Vector3<f64>,
-    pub submerged_fraction: f64,
-}
+// Kinematics lives with the body state, below the sensors that read it and the faults that
+// shape it, so none of them imports the simulation.
+pub use crate::physics::state::Kinematics;
 
 /// What a simulation shares a world with (`crate::world::shared`): one clock and contacts
 /// with other vehicles, each of which its own autopilot steps. Asked before each step (a

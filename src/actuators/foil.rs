@@ -1,6 +1,6 @@
 //! Section coefficients of a control surface: C_L(α), C_D(α) and, where known, C_M(α).
 
-use crate::config::ConfigError;
+use crate::config::error::ConfigError;
 use crate::physics::hydrodynamics::interp1;
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! PWM and in voltage. At a table point the table's own value comes back exactly, zero-thrust
 //! band included ("static characteristic!" in the seeds: the lag is added separately).
 
-use crate::config::ConfigError;
+use crate::config::error::ConfigError;
 use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq)]

@@ -63,7 +63,7 @@ pub struct LaunchArgs {
     pub world_file: Option<PathBuf>,
     /// `launch --world`: this vehicle's seat in the world; not a flag.
     #[arg(skip)]
-    pub world: Option<crate::cli::world::LaunchSeat>,
+    pub world: Option<LaunchSeat>,
     /// Which autopilot: `ardupilot` (the default where the vehicle file's [ardupilot] names a
     /// binary), `px4` (its [px4] airframe), or `none`.
     #[arg(long, value_enum)]
@@ -217,9 +217,6 @@ pub(crate) fn launch_with(args: LaunchArgs, signals: Signals) -> Result<(), CliE
             "--speedup {}: must be positive",
             args.speedup
         )));
-    }
-    if args.world_file.is_some() {
-        return crate::cli::world::launch(args, signals);
     }
     let vehicle_arg = args.vehicle.clone().unwrap_or_default();
     let vehicle_path = crate::catalogue::vehicle(&vehicle_arg);
@@ -1121,6 +1118,28 @@ impl Progress {
     fn clear(&mut self) {
         if self.tty && !self.quiet {
             let _ = write!(std::io::stderr().lock(), "\r\x1b[K");
+        }
+    }
+}
+
+/// One vehicle's seat in a launched world: its place, its ground-station system id, and the
+/// world's stop (one vehicle's autopilot that dies stops them all).
+#[derive(Debug, Clone)]
+pub struct LaunchSeat {
+    pub seat: crate::world::shared::Seat,
+    pub system_id: u8,
+    pub stop: Arc<AtomicBool>,
+    /// Why the world stopped, once it has.
+    pub reason: Arc<std::sync::Mutex<String>>,
+}
+
+impl LaunchSeat {
+    pub fn why_stopped(&self) -> String {
+        let r = self.reason.lock().map(|r| r.clone()).unwrap_or_default();
+        if r.is_empty() {
+            "the world stopped".into()
+        } else {
+            format!("the world stopped: {r}")
         }
     }
 }

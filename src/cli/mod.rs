@@ -70,12 +70,19 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        Command::Simulate(args) => simulate::run(args),
+        // A world's commands stand on the one-vehicle ones (its flags, its runs), never
+        // the other way: the choice is made here.
+        Command::Simulate(args) => match args.world.clone() {
+            Some(world) => simulate_world::run(&args, &world),
+            None => simulate::run(args),
+        },
         Command::Check { vehicle, scenario } => match scenario {
             None => check::run(&vehicle),
             Some(s) => check::run_in(&vehicle, &s),
         },
+        Command::Run(args) if args.world_file.is_some() => world::run(args),
         Command::Run(args) => run::run(args),
+        Command::Launch(args) if args.world_file.is_some() => world::launch(args),
         Command::Launch(args) => launch::run(args),
         Command::Setup(args) => setup::run(args),
         Command::Pilot(args) => pilot::run(args),

@@ -172,7 +172,8 @@ fn event_times(windows: &[CommandWindow], faults: &crate::faults::FaultPlan) -> 
     times
 }
 
-pub fn run(args: SimulateArgs) -> Result<(), CliError> {
+/// The flags a vehicle's run and a world's share, checked.
+pub(crate) fn check_times(args: &SimulateArgs) -> Result<(), CliError> {
     if !(args.duration.is_finite() && args.duration >= 0.0) {
         return Err(CliError::Usage(format!(
             "--duration {}: must be zero or positive",
@@ -192,9 +193,11 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             args.every
         )));
     }
-    if let Some(world) = &args.world {
-        return super::simulate_world::run(&args, world);
-    }
+    Ok(())
+}
+
+pub fn run(args: SimulateArgs) -> Result<(), CliError> {
+    check_times(&args)?;
     let Some(vehicle_arg) = &args.vehicle else {
         return Err(CliError::Usage("a vehicle file or --world".into()));
     };

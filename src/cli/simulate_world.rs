@@ -143,6 +143,7 @@ impl Files {
 }
 
 pub fn run(args: &SimulateArgs, world_arg: &Path) -> Result<(), CliError> {
+    super::simulate::check_times(args)?;
     let path = crate::catalogue::world(world_arg);
     let mut spec = file::read(&path).map_err(|e| match (&e, world_arg.components().count()) {
         (crate::config::ConfigError::Io { .. }, 1) if !world_arg.is_file() => {

@@ -709,28 +709,6 @@ fn fleet_view(
     Ok(Some(view))
 }
 
-/// One vehicle's seat in a launched world: its place, its ground-station system id, and the
-/// world's stop (one vehicle's autopilot that dies stops them all).
-#[derive(Debug, Clone)]
-pub struct LaunchSeat {
-    pub seat: Seat,
-    pub system_id: u8,
-    pub stop: Arc<AtomicBool>,
-    /// Why the world stopped, once it has.
-    pub reason: Arc<std::sync::Mutex<String>>,
-}
-
-impl LaunchSeat {
-    pub fn why_stopped(&self) -> String {
-        let r = self.reason.lock().map(|r| r.clone()).unwrap_or_default();
-        if r.is_empty() {
-            "the world stopped".into()
-        } else {
-            format!("the world stopped: {r}")
-        }
-    }
-}
-
 /// The flags of `launch --world` that every vehicle's launch gets.
 fn common_launch_flags(args: &super::launch::LaunchArgs) -> Vec<String> {
     let mut f = vec![
@@ -779,11 +757,10 @@ fn common_launch_flags(args: &super::launch::LaunchArgs) -> Vec<String> {
 /// `launch --world FILE`: each linked vehicle's launch on a thread of its own (its autopilot,
 /// its simulator's link, its run sub-directory), the open-loop ones following the clock, the
 /// world's status line and contacts here; everything stops together.
-pub fn launch(
-    args: super::launch::LaunchArgs,
-    signals: super::launch::Signals,
-) -> Result<(), CliError> {
-    use super::launch::{launch_with, LaunchArgs};
+pub fn launch(args: super::launch::LaunchArgs) -> Result<(), CliError> {
+    use super::launch::{launch_with, LaunchArgs, LaunchSeat, Signals};
+    // First, so that no way out leaves an autopilot behind.
+    let signals = Signals::register()?;
     let arg = args.world_file.clone().expect("called with --world");
     if !(args.speedup.is_finite() && args.speedup > 0.0) {
         return Err(CliError::Usage(format!(

@@ -7,52 +7,18 @@
 
 mod actuator_schema;
 mod by_kind;
+pub mod error;
 pub mod schema;
 mod shapes;
 pub mod tether;
 pub mod validate;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+pub use error::ConfigError;
 pub use schema::VehicleFile;
 pub use shapes::{Mat3OrDiag, Mat6OrDiag};
 pub use validate::build_vehicle;
-
-/// Why a vehicle (or data) file could not be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    /// Syntax or schema error; the toml message already carries line, column, the offending
-    /// line and what was expected.
-    #[error("{path}: {message}")]
-    Parse { path: PathBuf, message: String },
-    /// A value that parses but makes no physical sense.
-    #[error("{path}: {key}: {reason}")]
-    Invalid {
-        path: PathBuf,
-        key: String,
-        reason: String,
-    },
-    /// A value that is wrong at a known line (a scenario file's `[[fault]]`).
-    #[error("{path}:{line}: {key}: {reason}")]
-    At {
-        path: PathBuf,
-        line: usize,
-        key: String,
-        reason: String,
-    },
-    /// A data table (CSV) with a bad row.
-    #[error("{path}:{line}: {reason}")]
-    Table {
-        path: PathBuf,
-        line: usize,
-        reason: String,
-    },
-}
 
 /// Reads and parses a vehicle file (schema only; see [`build_vehicle`] for validation).
 pub fn read_vehicle_file(path: &Path) -> Result<VehicleFile, ConfigError> {

@@ -13,7 +13,7 @@
 //! lockstep waits its bounded timeout and the simulator steps on.
 
 use super::FaultPlan;
-use crate::sim::Kinematics;
+use crate::physics::state::Kinematics;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use std::collections::VecDeque;

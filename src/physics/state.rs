@@ -116,3 +116,20 @@ impl BodyState {
         out.rates_body = self.rates_body + sum.rates_body * h;
     }
 }
+
+/// What the outside world can observe of the vehicle at one instant (truth, no noise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    pub time_us: u64,
+    pub position_ned: Vector3<f64>,
+    pub attitude: UnitQuaternion<f64>,
+    pub euler: Euler,
+    pub velocity_ned: Vector3<f64>,
+    pub velocity_body: Vector3<f64>,
+    pub rates_body: Vector3<f64>,
+    /// Acceleration of CO in the inertial frame, body axes (m/s²).
+    pub acceleration_body: Vector3<f64>,
+    /// What an accelerometer at CO reads: acceleration minus gravity, body axes (m/s²).
+    pub specific_force_body: Vector3<f64>,
+    pub submerged_fraction: f64,
+}

@@ -14,7 +14,7 @@
 
 use super::{Every, Noise};
 use crate::config::schema::AcousticSection;
-use crate::sim::Kinematics;
+use crate::physics::state::Kinematics;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::VecDeque;
 use std::sync::Arc;

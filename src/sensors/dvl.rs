@@ -10,7 +10,7 @@
 
 use super::{Every, Noise};
 use crate::config::schema::DvlSection;
-use crate::sim::Kinematics;
+use crate::physics::state::Kinematics;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// One velocity report with bottom lock.

@@ -19,8 +19,8 @@ pub use noise::Noise;
 
 use crate::config::schema::{SensorsSection, VehicleKind};
 use crate::math::{GeoPoint, LocalFrame};
+use crate::physics::state::Kinematics;
 use crate::physics::Environment;
-use crate::sim::Kinematics;
 use nalgebra::Vector3;
 
 /// One IMU sample: specific force (m/s²) and rates (rad/s), body FRD.

@@ -105,9 +105,6 @@ impl Server {
 /// the outputs (the truth log and telemetry log flushed, a recording finished) and exit 0. A
 /// second Ctrl-C ends it at once.
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    if args.world_file.is_some() {
-        return crate::cli::world::run(args);
-    }
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         let registered = signal_hook::flag::register_conditional_shutdown(sig, 1, stop.clone())
