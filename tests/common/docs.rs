@@ -43,6 +43,7 @@ pub const PAGES: &[&str] = &[
     "docs/sea-and-faults.md",
     "docs/navigation.md",
     "docs/tether.md",
+    "docs/fleets.md",
     "docs/speed.md",
     "docs/robustness.md",
     "docs/campaigns.md",
