@@ -88,7 +88,7 @@ impl Files {
         }
         let path = dir.join("contacts.csv");
         let mut contacts = BufWriter::new(File::create(&path).map_err(io(path.clone()))?);
-        writeln!(contacts, "t,a,b,event,depth_m,force_n").map_err(io(path))?;
+        writeln!(contacts, "{}", crate::world::ContactEvent::CSV_HEADER).map_err(io(path))?;
         Ok(Files {
             dir: dir.to_path_buf(),
             trajectories,
@@ -114,16 +114,7 @@ impl Files {
             self.next_row_us += self.row_us;
         }
         for e in &world.events[self.events_written..] {
-            writeln!(
-                self.contacts,
-                "{:.6},{},{},{},{:.4},{:.1}",
-                e.time_us as f64 * 1e-6,
-                e.a,
-                e.b,
-                if e.started { "start" } else { "end" },
-                e.depth_m,
-                e.force_n
-            )?;
+            writeln!(self.contacts, "{}", e.csv_row())?;
         }
         self.events_written = world.events.len();
         Ok(())

@@ -314,7 +314,7 @@ impl WorldStatus {
                     source,
                 };
                 let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-                writeln!(f, "t,a,b,event,depth_m,force_n").map_err(io)?;
+                writeln!(f, "{}", crate::world::ContactEvent::CSV_HEADER).map_err(io)?;
                 Some((f, path.to_path_buf()))
             }
         };
@@ -359,17 +359,7 @@ impl WorldStatus {
                 v.contact(&e.message());
             }
             if let Some((f, path)) = self.contacts.as_mut() {
-                writeln!(
-                    f,
-                    "{:.6},{},{},{},{:.4},{:.1}",
-                    e.time_us as f64 * 1e-6,
-                    e.a,
-                    e.b,
-                    if e.started { "start" } else { "end" },
-                    e.depth_m,
-                    e.force_n
-                )
-                .map_err(|source| CliError::Io {
+                writeln!(f, "{}", e.csv_row()).map_err(|source| CliError::Io {
                     path: path.clone(),
                     source,
                 })?;
@@ -510,6 +500,37 @@ pub(crate) fn skew_text(s: &Skew) -> String {
     )
 }
 
+/// The flags both `run --world` and `launch --world` hand every vehicle: the sea, the
+/// ground-station views, the noise, the signing key.
+fn every_vehicle_flags(
+    sea: &super::load::SeaArgs,
+    gcs: &[String],
+    no_noise: bool,
+    signing_key: Option<&Path>,
+    signing_passphrase_file: Option<&Path>,
+) -> Vec<String> {
+    let mut f = Vec::new();
+    if let Some(w) = &sea.waves {
+        f.push(format!("--waves={w}"));
+    }
+    if let Some(w) = &sea.wind {
+        f.push(format!("--wind={w}"));
+    }
+    for g in gcs {
+        f.push(format!("--gcs={g}"));
+    }
+    if no_noise {
+        f.push("--no-noise".into());
+    }
+    if let Some(k) = signing_key {
+        f.push(format!("--signing-key={}", k.display()));
+    }
+    if let Some(k) = signing_passphrase_file {
+        f.push(format!("--signing-passphrase-file={}", k.display()));
+    }
+    f
+}
+
 /// The flags of `run --world` that every vehicle's run gets.
 fn common_run_flags(args: &RunArgs) -> Vec<String> {
     let mut f = vec![
@@ -523,27 +544,16 @@ fn common_run_flags(args: &RunArgs) -> Vec<String> {
     if let Some(s) = args.speedup {
         f.push(format!("--speedup={s}"));
     }
-    if let Some(w) = &args.sea.waves {
-        f.push(format!("--waves={w}"));
-    }
-    if let Some(w) = &args.sea.wind {
-        f.push(format!("--wind={w}"));
-    }
-    for g in &args.gcs {
-        f.push(format!("--gcs={g}"));
-    }
-    if args.no_noise {
-        f.push("--no-noise".into());
-    }
     if args.quiet {
         f.push("--quiet".into());
     }
-    if let Some(k) = &args.signing_key {
-        f.push(format!("--signing-key={}", k.display()));
-    }
-    if let Some(k) = &args.signing_passphrase_file {
-        f.push(format!("--signing-passphrase-file={}", k.display()));
-    }
+    f.extend(every_vehicle_flags(
+        &args.sea,
+        &args.gcs,
+        args.no_noise,
+        args.signing_key.as_deref(),
+        args.signing_passphrase_file.as_deref(),
+    ));
     f
 }
 
@@ -733,24 +743,13 @@ fn common_launch_flags(args: &super::launch::LaunchArgs) -> Vec<String> {
     if let Some(g) = &args.gcs_out {
         f.push(format!("--gcs-out={g}"));
     }
-    if let Some(w) = &args.sea.waves {
-        f.push(format!("--waves={w}"));
-    }
-    if let Some(w) = &args.sea.wind {
-        f.push(format!("--wind={w}"));
-    }
-    for g in &args.gcs {
-        f.push(format!("--gcs={g}"));
-    }
-    if args.no_noise {
-        f.push("--no-noise".into());
-    }
-    if let Some(k) = &args.signing_key {
-        f.push(format!("--signing-key={}", k.display()));
-    }
-    if let Some(k) = &args.signing_passphrase_file {
-        f.push(format!("--signing-passphrase-file={}", k.display()));
-    }
+    f.extend(every_vehicle_flags(
+        &args.sea,
+        &args.gcs,
+        args.no_noise,
+        args.signing_key.as_deref(),
+        args.signing_passphrase_file.as_deref(),
+    ));
     f
 }
 

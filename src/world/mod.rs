@@ -132,6 +132,24 @@ pub struct ContactEvent {
 }
 
 impl ContactEvent {
+    /// The columns of `contacts.csv`.
+    pub const CSV_HEADER: &'static str = "t,a,b,event,depth_m,force_n";
+
+    /// This event as a row of `contacts.csv`.
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{:.6},{},{},{},{:.4},{:.1}",
+            self.time_us as f64 * 1e-6,
+            self.a,
+            self.b,
+            if self.started { "start" } else { "end" },
+            self.depth_m,
+            self.force_n
+        )
+    }
+}
+
+impl ContactEvent {
     /// As the Foxglove scene's `/contacts` carries it.
     pub fn message(&self) -> crate::view::ContactMsg<'_> {
         crate::view::ContactMsg {
