@@ -1,7 +1,8 @@
 //! The command lines of README.md and docs/*.md, read out of their fenced blocks and run, so
 //! that the docs cannot drift from the code. A block's info string says how it runs:
 //!
-//! - `sh`: one bash script (`set -e`), run to its end (exit 0, within 180 s).
+//! - `sh`: one bash script (`set -e`), run to its end (exit 0, within 180 s; 30 min for one
+//!   that needs an autopilot, which may fly a campaign).
 //! - `sh server`: each command in turn; `marine-sitl launch` is waited for until it prints
 //!   its ready line, `marine-sitl run`/`bench` and an autopilot binary are left running after
 //!   a moment (they must still be running), anything else must run to its end with exit 0.
@@ -362,9 +363,19 @@ impl Drop for Running {
     }
 }
 
+/// How long a script block may take: one that needs an autopilot may fly a whole campaign
+/// against it (the sea-state sweep is 60 cases, about 16 minutes at -j 2).
+fn script_limit(b: &Block) -> Duration {
+    match b.needs {
+        Needs::Nothing => Duration::from_secs(180),
+        Needs::ArduPilot | Needs::Px4 => Duration::from_secs(1800),
+    }
+}
+
 fn run_script(scratch: &Scratch, b: &Block, text: &str) {
     let mut r = spawn(scratch, &format!("set -e\n{text}"));
-    match r.wait(Duration::from_secs(180)) {
+    let limit = script_limit(b);
+    match r.wait(limit) {
         Some(s) if s.success() => {}
         Some(s) => panic!(
             "{}:{}: `{}` failed ({s}):\n{}",
@@ -374,9 +385,10 @@ fn run_script(scratch: &Scratch, b: &Block, text: &str) {
             r.output()
         ),
         None => panic!(
-            "{}:{}: still running after 180 s:\n{}",
+            "{}:{}: still running after {} s:\n{}",
             b.file,
             b.line,
+            limit.as_secs(),
             r.output()
         ),
     }
