@@ -130,7 +130,7 @@ page_test!(seeing, "docs/seeing.md", 4);
 page_test!(sea_and_faults, "docs/sea-and-faults.md", 2);
 page_test!(navigation, "docs/navigation.md", 0);
 page_test!(tether, "docs/tether.md", 2);
-page_test!(fleets, "docs/fleets.md", 5);
+page_test!(fleets, "docs/fleets.md", 6);
 page_test!(speed, "docs/speed.md", 1);
 page_test!(robustness, "docs/robustness.md", 2);
 page_test!(campaigns, "docs/campaigns.md", 2);

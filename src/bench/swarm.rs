@@ -1,7 +1,7 @@
 //! The swarm of the scale benchmark (`marine-sitl bench --swarm`): Otters on a grid 25 m apart
 //! at half thrust, in a JONSWAP sea of Hs 2 m, Tp 8 s, of a chosen number of components, under
-//! a 10 m/s wind with gusts — the sea of `worlds/swarm_1000.toml`, built in memory so that the
-//! count of vehicles and of components can be varied.
+//! a 10 m/s wind with gusts, in a 0.3 m/s current — the sea of `worlds/swarm_1000.toml`, built
+//! in memory so that the count of vehicles and of components can be varied.
 
 use crate::world::file::{CraftSpec, LinkChoice, WorldSpec};
 use crate::world::{World, WorldError};
@@ -42,7 +42,12 @@ pub fn swarm(n: usize, components: usize, dt_us: u64) -> Result<World, WorldErro
                 .map_err(usage)?,
         ),
         wind: Some(crate::scenario::parse_wind_flag("10,270,1.5").map_err(usage)?),
-        current: None,
+        current: Some(crate::sea::CurrentSpec {
+            speed_m_s: 0.3,
+            toward_deg: 45.0,
+            profile: crate::sea::CurrentProfile::Uniform,
+            variation: None,
+        }),
         seed: 7,
     };
     World::from_spec(&spec, &sea, Some(dt_us))

@@ -152,7 +152,7 @@ fn swarm_table(args: &BenchArgs) -> Result<(), CliError> {
             }
         }
     }
-    println!("(Otters at half thrust, 25 m apart, JONSWAP Hs 2 m Tp 8 s from 270° with the components given, wind 10 m/s gusting 1.5 m/s; step {} ms)", dt_us as f64 * 1e-3);
+    println!("(Otters at half thrust, 25 m apart, JONSWAP Hs 2 m Tp 8 s from 270° with the components given, wind 10 m/s gusting 1.5 m/s, current 0.3 m/s toward 045°; step {} ms)", dt_us as f64 * 1e-3);
     Ok(())
 }
 
