@@ -934,6 +934,9 @@ pub fn launch(args: super::launch::LaunchArgs) -> Result<(), CliError> {
     let record = serde_json::json!({
         "world": plan.spec.name,
         "file": plan.spec.path.display().to_string(),
+        "file_sha256": crate::catalogue::read(&plan.spec.path)
+            .map(|t| crate::launch::run_record::sha256_hex(&t))
+            .unwrap_or_default(),
         "started": crate::launch::run_record::iso8601(started_at),
         "ended": crate::launch::run_record::iso8601(std::time::SystemTime::now()),
         "exit_reason": reason.lock().map(|r| r.clone()).unwrap_or_default(),
