@@ -222,6 +222,18 @@ impl Scratch {
             // No terminal: plain lines, no colours.
             .stdin(Stdio::null())
             .process_group(0);
+        // A test run started in the background (`cargo test … &` from a script) inherits
+        // SIGINT ignored, and so would every command here: ArduSub, which leaves SIGINT to
+        // its default, then never stops on the Ctrl-C the block ends with. A reader's shell
+        // gives its commands the default; so does this.
+        // SAFETY: signal() is async-signal-safe, and nothing else runs between fork and exec.
+        unsafe {
+            c.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                libc::signal(libc::SIGQUIT, libc::SIG_DFL);
+                Ok(())
+            });
+        }
         c
     }
 }
