@@ -1320,6 +1320,15 @@ fn signed_side_channel_run(
     (report, texts, refused)
 }
 
+/// The pages whose autopilot commands run: all, or those whose path contains
+/// `MARINE_SITL_DOCS_PAGE` (to run again only the page being worked on).
+fn docs_pages() -> impl Iterator<Item = &'static &'static str> {
+    let only = std::env::var("MARINE_SITL_DOCS_PAGE").ok();
+    docs_runner::PAGES
+        .iter()
+        .filter(move |p| only.as_deref().is_none_or(|o| p.contains(o)))
+}
+
 /// The commands of README.md and docs/ that need ArduPilot (`sh ardupilot` blocks: launch,
 /// setup, ArduPilot by hand, the pilot), run as the page shows them: the docs cannot drift from
 /// what the real autopilot does.
@@ -1329,8 +1338,7 @@ fn docs_commands_that_need_ardupilot() {
         eprintln!("skipped the docs' ArduPilot commands: set ARDUPILOT_DIR to an ArduPilot tree built for SITL");
         return;
     }
-    let ran: usize = docs_runner::PAGES
-        .iter()
+    let ran: usize = docs_pages()
         .map(|p| docs_runner::run_page(p, docs_runner::Needs::ArduPilot))
         .sum();
     println!("INTEROP|docs|ArduPilot|the pages' commands|PASS|{ran} blocks ran as written");
@@ -1343,8 +1351,7 @@ fn docs_commands_that_need_px4() {
         eprintln!("skipped the docs' PX4 commands: set PX4_BUILD_DIR to …/build/px4_sitl_default");
         return;
     }
-    let ran: usize = docs_runner::PAGES
-        .iter()
+    let ran: usize = docs_pages()
         .map(|p| docs_runner::run_page(p, docs_runner::Needs::Px4))
         .sum();
     println!("INTEROP|docs|PX4|the pages' commands|PASS|{ran} blocks ran as written");

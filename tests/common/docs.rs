@@ -261,8 +261,17 @@ pub fn run_page(page: &str, needs: Needs) -> usize {
     let scratch = Scratch::new(&page.replace(['/', '.'], "-"));
     let python = python_tools();
     let mut ran = 0;
-    for b in blocks(&path) {
-        if b.kind == Kind::Shown || b.needs != needs {
+    let all = blocks(&path);
+    // A reader who has the autopilot types the page's other commands too: those before its
+    // last autopilot block run first (a key file, a campaign's open-loop run), uncounted.
+    let last = all
+        .iter()
+        .rposition(|b| b.kind != Kind::Shown && b.needs == needs);
+    for (i, b) in all.into_iter().enumerate() {
+        let ours = b.needs == needs;
+        let before =
+            needs != Needs::Nothing && b.needs == Needs::Nothing && last.is_some_and(|l| i < l);
+        if b.kind == Kind::Shown || !(ours || before) {
             continue;
         }
         if b.text.contains("python3 tools/") && !python {
@@ -279,7 +288,9 @@ pub fn run_page(page: &str, needs: Needs) -> usize {
             Kind::Console => run_console(&scratch, &b, &text),
             Kind::Shown => unreachable!(),
         }
-        ran += 1;
+        if ours {
+            ran += 1;
+        }
     }
     ran
 }
