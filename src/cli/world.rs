@@ -662,25 +662,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     stop.store(true, Ordering::Relaxed);
-    plan.world.stop();
-    for (name, t) in threads {
-        let r = t
-            .join()
-            .unwrap_or_else(|_| Err(CliError::Launch(format!("{name}'s thread panicked"))));
-        if let Err(e) = r {
-            if result.is_ok() {
-                result = Err(CliError::Launch(format!("{name}: {e}")));
-            }
-        }
-    }
-    if let Some(f) = followers {
-        let r = f.join().unwrap_or_else(|_| {
-            Err(CliError::Launch(
-                "the open-loop vehicles' thread panicked".into(),
-            ))
-        });
+    if let Some(e) = stop_and_join(&plan.world, threads, followers) {
         if result.is_ok() {
-            result = r;
+            result = Err(e);
         }
     }
     status.finish(&plan.world, view.as_mut())?;
@@ -905,26 +889,8 @@ pub fn launch(args: super::launch::LaunchArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     stop.store(true, Ordering::Relaxed);
-    plan.world.stop();
-    for (name, t) in threads {
-        let r = t
-            .join()
-            .unwrap_or_else(|_| Err(CliError::Launch(format!("{name}'s launch panicked"))));
-        if let (Err(e), None) = (r, &failed) {
-            failed = Some(CliError::Launch(format!("{name}: {e}")));
-        }
-    }
-    if let Some(f) = followers {
-        if let (Err(e), None) = (
-            f.join().unwrap_or_else(|_| {
-                Err(CliError::Launch(
-                    "the open-loop vehicles' thread panicked".into(),
-                ))
-            }),
-            &failed,
-        ) {
-            failed = Some(e);
-        }
+    if let Some(e) = stop_and_join(&plan.world, threads, followers) {
+        failed.get_or_insert(e);
     }
     let skew = plan.world.skew();
     status.finish(&plan.world, view.as_mut())?;
@@ -967,6 +933,36 @@ pub fn launch(args: super::launch::LaunchArgs) -> Result<(), CliError> {
         Some(e) => Err(e),
         None => Ok(()),
     }
+}
+
+/// Ends a world's run, once its stop flag is set: no one waits at the clock any more, every
+/// vehicle's thread and the open-loop followers' are joined; the first error among them.
+fn stop_and_join(
+    world: &SharedWorld,
+    threads: Vec<(String, std::thread::JoinHandle<Result<(), CliError>>)>,
+    followers: Option<std::thread::JoinHandle<Result<(), CliError>>>,
+) -> Option<CliError> {
+    world.stop();
+    let mut first = None;
+    for (name, t) in threads {
+        let r = t
+            .join()
+            .unwrap_or_else(|_| Err(CliError::Launch(format!("{name}'s thread panicked"))));
+        if let Err(e) = r {
+            first.get_or_insert(CliError::Launch(format!("{name}: {e}")));
+        }
+    }
+    if let Some(f) = followers {
+        let r = f.join().unwrap_or_else(|_| {
+            Err(CliError::Launch(
+                "the open-loop vehicles' thread panicked".into(),
+            ))
+        });
+        if let Err(e) = r {
+            first.get_or_insert(e);
+        }
+    }
+    first
 }
 
 fn set_reason(reason: &std::sync::Mutex<String>, why: &str) {

@@ -61,6 +61,8 @@ struct Member {
     frame_us: u64,
     /// The pairs (with higher-numbered vehicles) it touched at its last step.
     touching: Vec<usize>,
+    /// The same at the step before: the two swap each step, so nothing is allocated.
+    touched: Vec<usize>,
 }
 
 impl Member {
@@ -216,6 +218,7 @@ impl SharedWorld {
                 step_began: now,
                 frame_us: 0,
                 touching: Vec::new(),
+                touched: Vec::new(),
             })
             .collect();
         Arc::new(SharedWorld {
@@ -353,8 +356,8 @@ impl crate::sim::Surroundings for Place {
         members[i].frame_us = to_us - from_us;
         let me = members[i].contact_body();
         let mut wrench = Vector6::zeros();
-        let mut touching = std::mem::take(&mut members[i].touching);
-        let before = touching.clone();
+        let before = std::mem::take(&mut members[i].touching);
+        let mut touching = std::mem::take(&mut members[i].touched);
         touching.clear();
         for (j, other) in members.iter().enumerate() {
             if j == i || !other.placed {
@@ -394,6 +397,7 @@ impl crate::sim::Surroundings for Place {
             });
         }
         members[i].touching = touching;
+        members[i].touched = before;
         wrench
     }
 
